@@ -1,0 +1,183 @@
+"""Closed triangle meshes for the droplet surface.
+
+Every function returns `(vertices, faces)`: float64 (N, 3) and int32 (F, 3), wound
+counter-clockwise seen from outside (outward normals), watertight, one component.
+Topology helpers (`edges`, `neighbour_csr`) are plain numpy too.
+"""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from .errors import BadInput
+
+MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
+
+
+def _out(vertices, faces):
+    return np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int32)
+
+
+def _subdivide(vertices, faces, times: int, onto_sphere: bool):
+    """Split every triangle into four at its edge midpoints, `times` times."""
+    for _ in range(times):
+        vertices, faces = trimesh.remesh.subdivide(vertices, faces)
+        if onto_sphere:
+            vertices = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
+    return vertices, faces
+
+
+def octasphere(level: int = 3):
+    """The paper's mesh: an octahedron subdivided `level` times, pushed onto the unit sphere.
+
+    Level 3 gives 258 vertices and 512 triangles.
+    """
+    v = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
+    f = np.array([[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4],
+                  [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]])
+    return _out(*_subdivide(v, f, level, onto_sphere=True))
+
+
+def icosphere(subdivisions: int = 3):
+    """The near-equilateral polyhedron: an icosahedron subdivided and projected onto the unit sphere."""
+    m = trimesh.creation.icosphere(subdivisions=subdivisions)
+    return _out(m.vertices, m.faces)
+
+
+def uv_sphere(rings: int = 16, segments: int = 16):
+    """The parametric latitude-longitude sphere: two poles on the z axis, `rings` rings of
+    `segments` vertices between them, each quad split along the same diagonal.
+
+    `uv_sphere(16, 16)` has the paper mesh's counts (258 / 512) and relaxes into a football:
+    its equatorial quads are about twice as wide as tall.
+    """
+    polar = np.pi * np.arange(1, rings + 1) / (rings + 1)
+    azimuth = 2 * np.pi * np.arange(segments) / segments
+    ring = np.stack([np.outer(np.sin(polar), np.cos(azimuth)),
+                     np.outer(np.sin(polar), np.sin(azimuth)),
+                     np.outer(np.cos(polar), np.ones(segments))], axis=-1).reshape(-1, 3)
+    north, south = 0, rings * segments + 1
+    vertices = np.vstack([[0, 0, 1], ring, [0, 0, -1]])
+
+    def vid(r, s):  # vertex index of ring r, segment s
+        return 1 + r * segments + s % segments
+
+    faces = []
+    for s in range(segments):
+        faces.append([north, vid(0, s), vid(0, s + 1)])
+        faces.append([south, vid(rings - 1, s + 1), vid(rings - 1, s)])
+        for r in range(rings - 1):
+            a, b, c, d = vid(r, s), vid(r + 1, s), vid(r + 1, s + 1), vid(r, s + 1)
+            faces += [[a, b, c], [a, c, d]]
+    return _out(vertices, faces)
+
+
+def box(subdivisions: int = 3):
+    """A unit cube (side 2, centred) whose 12 triangles are subdivided `subdivisions` times."""
+    m = trimesh.creation.box(extents=(2, 2, 2))
+    return _out(*_subdivide(m.vertices, m.faces, subdivisions, onto_sphere=False))
+
+
+def ellipsoid(a: float = 1.0, b: float = 1.0, c: float = 2.0, subdivisions: int = 3):
+    """An icosphere stretched to semi-axes (a, b, c)."""
+    v, f = icosphere(subdivisions)
+    return _out(v * np.array([a, b, c], float), f)
+
+
+def load(path: str | os.PathLike):
+    """Read any closed mesh trimesh reads (OBJ, PLY, STL, GLB, OFF) and validate it."""
+    path = Path(path)
+    if not path.is_file():
+        raise BadInput(f"{path}: mesh file not found")
+    if path.stat().st_size == 0:
+        raise BadInput(f"{path}: mesh file is empty")
+    try:
+        mesh = trimesh.load(path, force="mesh", process=True)
+    except Exception as exc:  # trimesh raises many types for unreadable files
+        raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+        raise BadInput(f"{path}: holds no triangles; expected a closed triangle mesh")
+    vertices, faces = _out(mesh.vertices, mesh.faces)
+    validate(vertices, faces, source=str(path))
+    if signed_volume(vertices, faces) < 0:  # consistently wound but inside-out: turn it round
+        faces = np.ascontiguousarray(faces[:, ::-1])
+    return vertices, faces
+
+
+def validate(vertices, faces, source: str = "mesh") -> None:
+    """Raise BadInput unless the mesh is a single closed, consistently wound, non-degenerate surface."""
+    vertices, faces = np.asarray(vertices), np.asarray(faces)
+    if vertices.ndim != 2 or vertices.shape[1] != 3 or len(vertices) < 4:
+        raise BadInput(f"{source}: expected at least 4 vertices of shape (N, 3), got {vertices.shape}")
+    if faces.ndim != 2 or faces.shape[1] != 3 or len(faces) < 4:
+        raise BadInput(f"{source}: expected at least 4 triangles of shape (F, 3), got {faces.shape}")
+    if not np.isfinite(vertices).all():
+        bad = int(np.argwhere(~np.isfinite(vertices))[0, 0])
+        raise BadInput(f"{source}: vertex {bad} has a non-finite coordinate; expected finite numbers")
+    if faces.min() < 0 or faces.max() >= len(vertices):
+        raise BadInput(f"{source}: a face refers to a vertex outside 0..{len(vertices) - 1}")
+    tri = vertices[faces]
+    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    scale = np.ptp(vertices, axis=0).max()
+    degenerate = np.flatnonzero(area2 <= 1e-12 * scale**2)
+    if len(degenerate):
+        raise BadInput(f"{source}: face {degenerate[0]} is degenerate (zero area); "
+                       f"{len(degenerate)} such faces in all")
+    if len(np.unique(np.sort(faces, axis=1), axis=0)) != len(faces):
+        raise BadInput(f"{source}: has duplicate faces; expected each triangle once")
+    # Each directed edge once and its reverse once: closed (watertight) and consistently wound.
+    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    undirected, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    if (counts != 2).any():
+        raise BadInput(f"{source}: not watertight ({int((counts != 2).sum())} edges not shared by exactly "
+                       "two faces); expected a closed surface")
+    if len(np.unique(directed, axis=0)) != len(directed):
+        raise BadInput(f"{source}: faces are not consistently wound; expected every edge used once in each direction")
+    labels = trimesh.graph.connected_component_labels(undirected, node_count=len(vertices))
+    used = np.unique(faces)
+    if len(used) != len(vertices):
+        raise BadInput(f"{source}: {len(vertices) - len(used)} vertices belong to no face")
+    if len(np.unique(labels)) != 1:
+        raise BadInput(f"{source}: has {len(np.unique(labels))} separate components; expected one droplet")
+
+
+def signed_volume(vertices, faces) -> float:
+    tri = np.asarray(vertices, float)[faces]
+    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
+
+
+def edges(faces) -> np.ndarray:
+    """Unique undirected edges (E, 2) int32, each as (low, high), sorted."""
+    e = np.sort(np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    return np.unique(e, axis=0).astype(np.int32)
+
+
+def neighbour_csr(n: int, edge_list):
+    """Compressed neighbour lists: `offsets` (n+1,), `neighbours` (2E,), `edge_of` (2E,) the edge
+    index of each entry. Vertex i's neighbours are neighbours[offsets[i]:offsets[i+1]]."""
+    edge_list = np.asarray(edge_list)
+    src = np.concatenate([edge_list[:, 0], edge_list[:, 1]])
+    dst = np.concatenate([edge_list[:, 1], edge_list[:, 0]])
+    eid = np.concatenate([np.arange(len(edge_list))] * 2)
+    order = np.lexsort((dst, src))
+    offsets = np.zeros(n + 1, np.int32)
+    np.cumsum(np.bincount(src, minlength=n), out=offsets[1:])
+    return offsets, dst[order].astype(np.int32), eid[order].astype(np.int32)
+
+
+def edge_lengths(vertices, faces) -> np.ndarray:
+    e = edges(faces)
+    return np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
+
+
+def normalised(vertices, faces, radius: float = 1.0):
+    """The mesh centred on its solid centroid and scaled to the radius of a sphere of equal volume."""
+    vertices = np.asarray(vertices, float)
+    tri = vertices[faces]
+    vol6 = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
+    centroid = (vol6[:, None] * tri.sum(axis=1)).sum(axis=0) / (4 * vol6.sum())
+    equal_volume_radius = (3 * vol6.sum() / 6 / (4 * np.pi)) ** (1 / 3)
+    return _out((vertices - centroid) * (radius / equal_volume_radius), faces)

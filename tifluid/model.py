@@ -1,0 +1,98 @@
+"""Constants that make sense to a user, turned into the paper's kg, ke and maxdisp.
+
+The raw constants set only size and speed: the equilibrium shape depends on connectivity
+alone, and its radius grows like N^(5/6)·(kg²ke)^(1/3). The normalised form fixes the radius
+instead (see shared/notes/fr-droplet-study.md §5): with L the mesh's (mean edge length³)^(1/3)
+at the target radius, E edges and N vertices,
+
+    ke = L/σ,   kg² = 2·E·σ·L² / (N(N−1)),   maxdisp = μ·L
+
+which puts the virial equilibrium Σ l³ = kg²·ke·N(N−1)/2 at edge scale L. σ is the spring
+stiffness per step (stable below ~0.14 on icospheres, ~0.075 on the UV 16×16 sphere).
+"""
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import meshes
+
+
+@dataclass
+class Constants:
+    kg: float
+    ke: float
+    maxdisp: float
+    edge_inv_ke: np.ndarray | None = None  # per-edge 1/ke, aligned with meshes.edges(faces)
+
+
+def default_sigma(faces) -> float:
+    """min(0.05, 0.5 / max vertex degree): stable for every mesh the study measured."""
+    degree = np.bincount(meshes.edges(faces).ravel())
+    return min(0.05, 0.5 / int(degree.max()))
+
+
+def edge_scale(vertices, faces) -> float:
+    """L = (mean edge length³)^(1/3), the length the virial equilibrium is written in."""
+    return float(np.mean(meshes.edge_lengths(vertices, faces) ** 3) ** (1 / 3))
+
+
+def normalised(vertices, faces, sigma: float | None = None, mu: float = 0.2) -> Constants:
+    """kg, ke, maxdisp for a droplet that keeps the size the mesh has now."""
+    sigma = default_sigma(faces) if sigma is None else sigma
+    n, e = len(vertices), len(meshes.edges(faces))
+    L = edge_scale(vertices, faces)
+    return Constants(kg=float(np.sqrt(2 * e * sigma * L**2 / (n * (n - 1)))), ke=L / sigma, maxdisp=mu * L)
+
+
+def repulsion_numpy(vertices, kg2: float, chunk: int = 2048) -> np.ndarray:
+    """Σ_j kg² (p_i − p_j)/|p_i − p_j|² in float64, chunked so large meshes fit in memory."""
+    p = np.asarray(vertices, np.float64)
+    out = np.empty_like(p)
+    for start in range(0, len(p), chunk):
+        d = p[start:start + chunk, None, :] - p[None, :, :]
+        r2 = np.einsum("ijk,ijk->ij", d, d)
+        np.divide(1.0, r2, out=r2, where=r2 > 0)
+        out[start:start + chunk] = kg2 * np.einsum("ij,ijk->ik", r2, d)
+    return out
+
+
+def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.ndarray:
+    """A non-negative 1/ke per edge that makes the starting mesh force-free (the paper's
+    "distinct target length for each edge").
+
+    Solves, by bounded least squares, Σ_{e∋i} w_e (p_i − p_k)|p_i − p_k| = repulsion_i for w ≥ 0.
+    With `project`, the mesh is first pushed radially onto a sphere of its own volume, so
+    the droplet keeps fluid behaviour: it relaxes toward that sphere, not back to its start.
+    """
+    from scipy.optimize import lsq_linear
+    from scipy.sparse import coo_matrix
+
+    p = _onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
+    edge_list = meshes.edges(faces)
+    d = p[edge_list[:, 0]] - p[edge_list[:, 1]]
+    pull = d * np.linalg.norm(d, axis=1, keepdims=True)  # the spring term per unit 1/ke
+    rows = np.concatenate([3 * edge_list[:, 0, None] + np.arange(3), 3 * edge_list[:, 1, None] + np.arange(3)])
+    cols = np.repeat(np.arange(len(edge_list)), 3).reshape(-1, 3)
+    A = coo_matrix((np.concatenate([pull, -pull]).ravel(), (rows.ravel(), np.concatenate([cols, cols]).ravel())),
+                   shape=(3 * len(p), len(edge_list))).tocsr()
+    b = repulsion_numpy(p, kg2).ravel()
+    return lsq_linear(A, b, bounds=(0, np.inf), lsmr_tol="auto", tol=1e-12, max_iter=5000).x
+
+
+def _onto_sphere_of_volume(vertices, faces) -> np.ndarray:
+    radius = (3 * meshes.signed_volume(vertices, faces) / (4 * np.pi)) ** (1 / 3)
+    centred, _ = meshes.normalised(vertices, faces, radius)  # same size, centred on the solid centroid
+    return centred / np.linalg.norm(centred, axis=1, keepdims=True) * radius
+
+
+def stable_scale(vertices, faces, edge_inv_ke, sigma: float) -> float:
+    """Factor ≤ 1 for kg² and every 1/ke_e that keeps the per-edge model's step stable.
+
+    Scaling both leaves the force-free shape unchanged and slows the step. The bound is
+    Gershgorin's on the spring Hessian, 4·Σ_{e∋i} w_e·l_e, held to what the uniform model
+    has on a degree-6 vertex at the given σ (4·6·σ).
+    """
+    edge_list = meshes.edges(faces)
+    load = np.asarray(edge_inv_ke) * meshes.edge_lengths(vertices, faces)
+    per_vertex = np.bincount(edge_list.ravel(), weights=np.repeat(load, 2), minlength=len(vertices))
+    return float(min(1.0, 24 * sigma / (4 * per_vertex.max())))

@@ -1,0 +1,182 @@
+"""The paper's Figure 2, one Fruchterman-Reingold relaxation per step, in Taichi kernels.
+
+    Δp_i = Σ_j kg² (p_i − p_j)/|p_i − p_j|²  −  Σ_{k ∈ N(i)} (p_i − p_k)|p_i − p_k| / ke
+    p_i += unit(Δp_i) · min(|Δp_i|, maxdisp),  then clamped into the W×H×D box.
+
+The first sum (repulsion from *all* vertices, the volume-keeping pressure) is O(N²) or
+Barnes-Hut; the second (surface-tension springs) is a per-vertex gather over CSR neighbour
+lists, so no atomics touch floating-point sums and every run is bit-reproducible.
+
+The fixed model (topology, stiffness, constants) is kept apart from the per-step state
+(positions and displacements in Taichi fields); the rest of tifluid only sees numpy.
+"""
+
+import numpy as np
+
+from . import meshes
+from ._ti import DTYPES, init, ti
+from .errors import BadInput, Diverged
+
+
+@ti.func
+def finite(x, dtype: ti.template()):
+    """True unless x is inf or NaN. Bit test, so fast-math cannot fold it away."""
+    result = True
+    if ti.static(dtype == ti.f64):
+        result = (ti.bit_cast(x, ti.u64) & ti.u64(0x7FF0000000000000)) != ti.u64(0x7FF0000000000000)
+    else:
+        result = (ti.bit_cast(x, ti.u32) & ti.u32(0x7F800000)) != ti.u32(0x7F800000)
+    return result
+
+
+@ti.kernel
+def repel_all_pairs(pos: ti.template(), disp: ti.template(), kg2: ti.f64, eps2: ti.f64):
+    # kg²/d along the unit vector is kg²·Δ/|Δ|²: one reciprocal per pair. The softening ε²
+    # (far below any edge length) makes the j = i term vanish without an i ≠ j branch.
+    k, e = ti.cast(kg2, pos.dtype), ti.cast(eps2, pos.dtype)
+    for i in range(pos.shape[0]):
+        p, acc = pos[i], ti.Vector.zero(pos.dtype, 3)
+        for j in range(pos.shape[0]):
+            d = p - pos[j]
+            acc += d * (1 / (d.dot(d) + e))
+        disp[i] = k * acc
+
+
+@ti.kernel
+def pull_along_edges(pos: ti.template(), disp: ti.template(), offsets: ti.template(),
+                     neighbours: ti.template(), inv_ke: ti.template()):
+    # The spring force d²/ke along the unit vector is Δ·|Δ|/ke, gathered per vertex.
+    for i in pos:
+        acc = ti.Vector.zero(pos.dtype, 3)
+        for k in range(offsets[i], offsets[i + 1]):
+            d = pos[i] - pos[neighbours[k]]
+            acc += d * (d.norm() * inv_ke[k])
+        disp[i] -= acc
+
+
+@ti.kernel
+def move_capped(pos: ti.template(), disp: ti.template(), maxdisp: ti.f64, half_box: ti.types.vector(3, ti.f64),
+                blowup: ti.f64, status: ti.template()):
+    cap, half, limit = ti.cast(maxdisp, pos.dtype), ti.cast(half_box, pos.dtype), ti.cast(blowup, pos.dtype)
+    for i in pos:
+        d = disp[i]
+        length = d.norm()
+        if not finite(length, pos.dtype) or length > limit:
+            status[None] = 1  # every writer stores the same 1: order does not matter
+        elif length > 0:
+            p = pos[i] + d * (ti.min(length, cap) / length)
+            pos[i] = ti.max(-half, ti.min(half, p))
+
+
+class DirectRepulsion:
+    """All-pairs repulsion, exactly the paper's O(N²) loop."""
+
+    def __init__(self, n: int, dtype, eps2: float):
+        self.eps2 = eps2
+
+    def compute(self, pos, out, kg2: float) -> None:
+        repel_all_pairs(pos, out, kg2, self.eps2)
+
+    def close(self) -> None:
+        pass
+
+
+def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
+    if kind == "direct":
+        return DirectRepulsion(n, dtype, eps2)
+    if kind == "barnes-hut":
+        from .barnes_hut import BarnesHutRepulsion
+
+        return BarnesHutRepulsion(n, dtype=dtype, theta=theta)
+    raise BadInput(f"repulsion: expected 'direct' or 'barnes-hut', got {kind!r}")
+
+
+class Simulation:
+    """One droplet: a fixed mesh topology with spring stiffnesses, and the positions it relaxes.
+
+    `edge_inv_ke` gives each edge of `meshes.edges(faces)` its own 1/ke (per-edge targets);
+    by default every edge has 1/ke. Several simulations live side by side in one process.
+    """
+
+    def __init__(self, vertices, faces, kg: float, ke: float, maxdisp: float,
+                 box=(1e9, 1e9, 1e9), dtype: str = "f32", arch: str = "cpu",
+                 edge_inv_ke=None, repulsion: str = "direct", theta: float = 0.5, threads: int | None = None):
+        if dtype not in DTYPES:
+            raise BadInput(f"dtype: expected 'f32' or 'f64', got {dtype!r}")
+        if arch not in ("cpu", "gpu"):
+            raise BadInput(f"arch: expected 'cpu' or 'gpu', got {arch!r}")
+        self.arch = init(arch, threads)
+        vertices = np.asarray(vertices, np.float64)
+        self.faces = np.ascontiguousarray(faces, np.int32)
+        self.edges = meshes.edges(self.faces)
+        self.offsets, self.neighbours, edge_of = meshes.neighbour_csr(len(vertices), self.edges)
+        inv_ke = np.full(len(self.edges), 1.0 / ke) if edge_inv_ke is None else np.asarray(edge_inv_ke, float)
+        self.kg, self.ke, self.maxdisp = float(kg), float(ke), float(maxdisp)
+        self.box = tuple(float(b) for b in box)
+        self.dtype, self.step_count = dtype, 0
+        n = len(vertices)
+        mean_edge = float(meshes.edge_lengths(vertices, self.faces).mean())
+        # Anything beyond a thousand boxes in one step is an explosion, not a relaxation.
+        self.blowup = 1e3 * max(float(np.linalg.norm(self.box)), mean_edge * n)
+        ftype = DTYPES[dtype]
+
+        self._fields = ti.FieldsBuilder()
+        self.pos = ti.Vector.field(3, ftype)
+        self.disp = ti.Vector.field(3, ftype)
+        self._offsets, self._neighbours = ti.field(ti.i32), ti.field(ti.i32)
+        self._inv_ke = ti.field(ftype)
+        self._status = ti.field(ti.i32)
+        for k in range(3):  # struct of arrays: the all-pairs loop streams x, y, z (~1.7x faster than AoS)
+            self._fields.dense(ti.i, n).place(self.pos.get_scalar_field(k))
+        self._fields.dense(ti.i, n).place(self.disp)
+        self._fields.dense(ti.i, n + 1).place(self._offsets)
+        self._fields.dense(ti.i, len(self.neighbours)).place(self._neighbours, self._inv_ke)
+        self._fields.place(self._status)
+        self._tree = self._fields.finalize()
+        self._offsets.from_numpy(self.offsets)
+        self._neighbours.from_numpy(self.neighbours)
+        self._np_dtype = np.float32 if dtype == "f32" else np.float64
+        self._inv_ke.from_numpy(inv_ke[edge_of].astype(self._np_dtype))
+        self.set_vertices(vertices)
+        # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
+        self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
+                                        else (1e-6 * mean_edge) ** 2, theta)
+
+    @property
+    def vertices(self) -> np.ndarray:
+        """The current positions, a float64 numpy copy."""
+        return self.pos.to_numpy().astype(np.float64)
+
+    def set_vertices(self, vertices) -> None:
+        self.pos.from_numpy(np.asarray(vertices, dtype=self._np_dtype))
+
+    @property
+    def kg2(self) -> float:
+        return self.kg * self.kg
+
+    def set_constants(self, kg: float | None = None, ke: float | None = None, maxdisp: float | None = None) -> None:
+        """Change the constants between steps (the interactive sliders). A new ke rescales every edge."""
+        if ke is not None:
+            self._inv_ke.from_numpy(self._inv_ke.to_numpy() * (self.ke / ke))
+            self.ke = float(ke)
+        self.kg = self.kg if kg is None else float(kg)
+        self.maxdisp = self.maxdisp if maxdisp is None else float(maxdisp)
+
+    def step(self, n: int = 1) -> None:
+        """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding displacement."""
+        half = [b / 2 for b in self.box]
+        for _ in range(n):
+            self.repulsion.compute(self.pos, self.disp, self.kg2)
+            pull_along_edges(self.pos, self.disp, self._offsets, self._neighbours, self._inv_ke)
+            move_capped(self.pos, self.disp, self.maxdisp, half, self.blowup, self._status)
+            self.step_count += 1
+            if self._status[None]:
+                raise Diverged(f"simulation diverged at step {self.step_count}: "
+                               "non-finite or exploding displacement", self.step_count)
+
+    def close(self) -> None:
+        """Free the Taichi memory of this simulation."""
+        if self._tree is not None:
+            self.repulsion.close()
+            self._tree.destroy()
+            self._tree = None
