@@ -56,6 +56,9 @@ def repulsion_numpy(vertices, kg2: float, chunk: int = 2048) -> np.ndarray:
     return out
 
 
+DENSE_NNLS_EDGES = 4000  # above this the dense active-set solve gets slow; use sparse bounded least squares
+
+
 def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.ndarray:
     """A non-negative 1/ke per edge that makes the starting mesh force-free (the paper's
     "distinct target length for each edge").
@@ -64,19 +67,21 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
     With `project`, the mesh is first pushed radially onto a sphere of its own volume, so
     the droplet keeps fluid behaviour: it relaxes toward that sphere, not back to its start.
     """
-    from scipy.optimize import lsq_linear
+    from scipy.optimize import lsq_linear, nnls
     from scipy.sparse import coo_matrix
 
     p = _onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
     edge_list = meshes.edges(faces)
     d = p[edge_list[:, 0]] - p[edge_list[:, 1]]
     pull = d * np.linalg.norm(d, axis=1, keepdims=True)  # the spring term per unit 1/ke
-    rows = np.concatenate([3 * edge_list[:, 0, None] + np.arange(3), 3 * edge_list[:, 1, None] + np.arange(3)])
-    cols = np.repeat(np.arange(len(edge_list)), 3).reshape(-1, 3)
-    A = coo_matrix((np.concatenate([pull, -pull]).ravel(), (rows.ravel(), np.concatenate([cols, cols]).ravel())),
-                   shape=(3 * len(p), len(edge_list))).tocsr()
+    # Column e: +pull on its first vertex's rows, −pull on its second's.
+    rows = np.concatenate([3 * edge_list[:, :1] + np.arange(3), 3 * edge_list[:, 1:] + np.arange(3)]).ravel()
+    cols = np.tile(np.repeat(np.arange(len(edge_list)), 3), 2)
+    A = coo_matrix((np.concatenate([pull, -pull]).ravel(), (rows, cols)), shape=(3 * len(p), len(edge_list)))
     b = repulsion_numpy(p, kg2).ravel()
-    return lsq_linear(A, b, bounds=(0, np.inf), lsmr_tol="auto", tol=1e-12, max_iter=5000).x
+    if len(edge_list) <= DENSE_NNLS_EDGES:  # exact active-set solution (residual ~1e-14)
+        return nnls(A.toarray(), b, maxiter=50 * len(edge_list))[0]
+    return lsq_linear(A.tocsr(), b, bounds=(0, np.inf), lsmr_tol="auto", tol=1e-12, max_iter=5000).x
 
 
 def _onto_sphere_of_volume(vertices, faces) -> np.ndarray:

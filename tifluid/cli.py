@@ -1,0 +1,121 @@
+"""`tifluid` command line: run, render, report, view, bench, presets.
+
+Exit codes: 0 done, 2 bad input, 3 diverged, 130 interrupted. Messages and progress go to
+stderr; stdout carries only data (paths written, tables, JSON).
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import BadInput, TifluidError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad arguments as one line and exit code 2, like every other bad input."""
+
+    def error(self, message):
+        raise BadInput(f"{self.prog}: {message}")
+
+
+def _preset_args(p, out_default="out/<preset name>"):
+    p.add_argument("preset", help="a preset file, or the name of a shipped preset (see `tifluid presets`)")
+    p.add_argument("--out", type=Path, help=f"output folder (default {out_default})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override any preset key, e.g. --set run.steps=50 (repeatable)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="tifluid", description="Liquids in zero gravity: a droplet shaped by surface tension.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("run", help="simulate a preset and write run.json, metrics.csv, final.ply, frames/, video.mp4")
+    _preset_args(p)
+    p.add_argument("--steps", type=int, help="number of steps (same as --set run.steps=N)")
+    p.add_argument("--overwrite", action="store_true", help="replace what an earlier run left in --out")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+
+    p = sub.add_parser("render", help="render one mesh file (e.g. a run's final.ply) to a PNG")
+    p.add_argument("mesh", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="the PNG to write")
+    p.add_argument("--preset", help="take [render] settings from this preset")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="render.KEY=VALUE")
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
+    p.add_argument("--wireframe", action="store_true")
+    p.add_argument("--width", type=int)
+    p.add_argument("--height", type=int)
+    p.add_argument("--ssaa", type=int, choices=(1, 2, 4))
+
+    sub.add_parser("presets", help="list the shipped presets")
+    return parser
+
+
+def cmd_run(args) -> int:
+    from . import presets, runner
+
+    overrides = list(args.overrides) + ([f"run.steps={args.steps}"] if args.steps is not None else [])
+    preset = presets.load(args.preset, overrides)
+    out = args.out or Path("out") / preset.name
+    result = runner.run(preset, out, overwrite=args.overwrite, resume=args.resume,
+                        progress=not args.quiet, argv=sys.argv)
+    messages = {"done": f"done: {result.steps} steps",
+                "diverged": f"diverged at step {result.steps + 1}; frames and metrics so far are kept",
+                "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
+    print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
+    print(out)
+    return result.exit_code
+
+
+def cmd_render(args) -> int:
+    from . import meshes, presets, render, runner
+
+    overrides = [o if o.startswith("render.") else f"render.{o}" for o in args.overrides]
+    for key in ("shading", "width", "height", "ssaa"):
+        if getattr(args, key) is not None:
+            overrides.append(f"render.{key}={getattr(args, key)!r}".replace("'", '"'))
+    if args.wireframe:
+        overrides.append("render.wireframe=true")
+    preset = presets.load(args.preset, overrides) if args.preset else presets.from_dict(
+        presets.merge({}, presets.parse_overrides(overrides)), source="--set")
+    vertices, faces = meshes.load(args.mesh)
+    r = preset.render
+    image = render.render(vertices, faces, camera=runner.camera_for(preset, vertices), width=r.width,
+                          height=r.height, shading=r.shading, wireframe=r.wireframe, ssaa=r.ssaa,
+                          background=tuple(r.background), colour=tuple(r.colour))
+    render.write_png(args.out, image)
+    print(args.out)
+    return 0
+
+
+def cmd_presets(args) -> int:
+    from . import presets
+
+    for path in presets.shipped():
+        try:
+            p = presets.load(path)
+            line = p.description.splitlines()[0] if p.description else ""
+        except BadInput as exc:
+            line = f"(invalid: {exc})"
+        print(f"{path.stem:<20} {line}")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "render": cmd_render, "presets": cmd_presets}
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except TifluidError as exc:
+        print(f"tifluid: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("tifluid: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

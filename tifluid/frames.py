@@ -1,0 +1,209 @@
+"""Writing rendered frames: numbered PNGs and an MP4 (optionally a GIF), off the simulation thread.
+
+`FrameWriter.add` hands an image over and returns; a small thread pool encodes the PNGs (zlib
+releases the GIL) and one thread feeds the frames, in order, to ffmpeg. Both queues are bounded,
+so a slow disk slows the producer down instead of filling memory. Every file appears whole:
+PNGs via `fileio.write_bytes`, videos under a temporary name renamed on close.
+"""
+from __future__ import annotations
+
+import queue
+import threading
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from tifluid.errors import BadInput
+from tifluid.fileio import atomic_path, write_bytes
+
+
+def frame_path(out_dir, step: int) -> Path:
+    return Path(out_dir) / "frames" / f"frame_{int(step):05d}.png"
+
+
+def encode_png(image) -> bytes:
+    import imageio.v3 as iio
+
+    # compress_level=1: about 3x faster than the default for a few percent more bytes.
+    return iio.imwrite("<bytes>", np.asarray(image, dtype=np.uint8), extension=".png", compress_level=1)
+
+
+def write_png(path, image) -> None:
+    """Write an (H, W, 3) uint8 image as a PNG, atomically."""
+    write_bytes(path, encode_png(image))
+
+
+def _check_image(image) -> np.ndarray:
+    a = np.asarray(image)
+    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
+        raise BadInput(f"image: expected an (H, W, 3) uint8 array, got shape {a.shape}")
+    if a.dtype != np.uint8:
+        raise BadInput(f"image: expected dtype uint8, got {a.dtype}")
+    return a
+
+
+def _even(image: np.ndarray) -> np.ndarray:
+    """yuv420p needs even sides: repeat the last row/column where one is odd (never rescale)."""
+    h, w = image.shape[:2]
+    if h % 2 or w % 2:
+        image = np.pad(image, ((0, h % 2), (0, w % 2), (0, 0)), mode="edge")
+    return image
+
+
+class _Video:
+    """One ffmpeg output written to a temporary name and renamed into place by `finish`."""
+
+    def __init__(self, path: Path, fps: float, gif: bool):
+        import imageio
+
+        self._rename = atomic_path(path)
+        tmp = self._rename.__enter__()
+        if gif:
+            # One pass: build a palette from all frames, then map them onto it.
+            params = dict(codec="gif", pixelformat="pal8",
+                          output_params=["-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse",
+                                         "-loop", "0"])
+        else:
+            params = dict(codec="libx264", pixelformat="yuv420p", quality=8)
+        try:
+            self._writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, macro_block_size=1,
+                                              ffmpeg_log_level="error", **params)
+        except BaseException as e:
+            self._rename.__exit__(type(e), e, e.__traceback__)
+            raise
+
+    def append(self, image: np.ndarray):
+        self._writer.append_data(image)
+
+    def finish(self, error: BaseException | None = None):
+        try:
+            self._writer.close()
+        except BaseException as e:
+            error = error or e
+        if error is None:
+            self._rename.__exit__(None, None, None)
+        else:
+            self._rename.__exit__(type(error), error, error.__traceback__)   # drop the temporary file
+            raise error
+
+
+class FrameWriter:
+    """Writes `out_dir/frames/frame_00000.png`..., `out_dir/video.mp4` and optionally `out_dir/video.gif`.
+
+    Use as a context manager; on an exception inside the block the frames already added are still
+    written and the videos finalised with them. Errors of the background writers are raised by the
+    next `add` or by `close`.
+    """
+
+    def __init__(self, out_dir, fps=25, frames=True, video=True, gif=False, workers=2, queue_size=8):
+        if not fps or fps <= 0:
+            raise BadInput(f"fps: expected a positive number, got {fps!r}")
+        if int(workers) < 1:
+            raise BadInput(f"workers: expected a positive integer, got {workers!r}")
+        self.out_dir = Path(out_dir)
+        self.fps = fps
+        self.frames, self.video, self.gif = bool(frames), bool(video), bool(gif)
+        self.count = 0
+        self._shape = None
+        self._errors: list[BaseException] = []
+        self._closed = False
+        self._lock = threading.Lock()
+        self._pool = ThreadPoolExecutor(int(workers), thread_name_prefix="tifluid-png") if self.frames else None
+        self._png_slots = threading.BoundedSemaphore(max(int(queue_size), 1) + int(workers))
+        self._queue: queue.Queue = queue.Queue(maxsize=max(int(queue_size), 1))
+        self._thread = None
+        if self.video or self.gif:
+            self._thread = threading.Thread(target=self._video_loop, name="tifluid-video", daemon=True)
+            self._thread.start()
+
+    # -- producer side --------------------------------------------------------------------------
+
+    def add(self, step: int, image) -> None:
+        """Queue one frame (copied, so the caller may reuse its array); blocks only while the queues are full."""
+        if self._closed:
+            raise BadInput("FrameWriter: add() after close()")
+        self._raise_errors()
+        image = _check_image(image)
+        if self._shape is None:
+            self._shape = image.shape
+        elif image.shape != self._shape:
+            raise BadInput(f"image: expected shape {self._shape} like the first frame, got {image.shape}")
+        image = image.copy()
+        if self.frames:
+            self._png_slots.acquire()
+            future = self._pool.submit(write_png, frame_path(self.out_dir, step), image)
+            future.add_done_callback(self._png_done)
+        if self._thread is not None:
+            self._queue.put(image)
+        self.count += 1
+
+    def _png_done(self, future):
+        self._png_slots.release()
+        if future.exception() is not None:
+            with self._lock:
+                self._errors.append(future.exception())
+
+    def _raise_errors(self):
+        with self._lock:
+            if self._errors:
+                raise self._errors[0]
+
+    # -- video thread ---------------------------------------------------------------------------
+
+    def _video_loop(self):
+        outputs: list[_Video] = []
+        failed = None
+        while True:
+            image = self._queue.get()
+            if image is None:
+                break
+            if failed is not None:
+                continue                      # keep draining so the producer never blocks
+            try:
+                if not outputs:
+                    if self.video:
+                        outputs.append(_Video(self.out_dir / "video.mp4", self.fps, gif=False))
+                    if self.gif:
+                        outputs.append(_Video(self.out_dir / "video.gif", self.fps, gif=True))
+                frame = _even(image)
+                for out in outputs:
+                    out.append(frame)
+            except BaseException as e:
+                failed = e
+                with self._lock:
+                    self._errors.append(e)
+        for out in outputs:
+            try:
+                out.finish(failed)
+            except BaseException as e:
+                if e is not failed:
+                    with self._lock:
+                        self._errors.append(e)
+
+    # -- closing --------------------------------------------------------------------------------
+
+    def close(self) -> None:
+        """Wait for every frame in flight, finalise the videos, then raise the first background error."""
+        if self._closed:
+            return
+        self._closed = True
+        if self._pool is not None:
+            self._pool.shutdown(wait=True)
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join()
+        self._raise_errors()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb):
+        if exc_type is None:
+            self.close()
+        else:
+            try:
+                self.close()
+            except Exception:
+                pass      # the exception from the block is the one to report
+        return False

@@ -1,0 +1,302 @@
+"""Presets: TOML files read as data (never evaluated) and validated into dataclasses.
+
+Every mistake becomes one BadInput line naming the file, the [section] key and what was
+expected, e.g. ``presets/x.toml: [forces] sigma: expected a number in (0, 1], got 'big'``.
+"""
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import sys
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover
+    import tomli as tomllib
+
+from .errors import BadInput
+
+PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
+MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
+    "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
+    "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
+}
+
+
+def spec(default, *, range=None, choices=None, auto=False, doc=""):
+    """A preset key: its default, allowed range (lo, hi) or choices, and whether "auto" is allowed (→ None)."""
+    factory = (lambda: list(default)) if isinstance(default, list) else None
+    meta = dict(range=range, choices=choices, auto=auto, doc=doc)
+    return field(default_factory=factory, metadata=meta) if factory else field(default=default, metadata=meta)
+
+
+@dataclass
+class Mesh:
+    kind: str = spec("octasphere", choices=tuple(MESH_KINDS), doc="which surface to start from")
+    level: int = spec(3, range=(0, 7), doc="octasphere subdivisions (3 = the paper's 258 vertices)")
+    subdivisions: int = spec(3, range=(0, 8), doc="icosphere / box / ellipsoid subdivisions")
+    rings: int = spec(16, range=(1, 1000), doc="uv_sphere vertex rings between the poles")
+    segments: int = spec(16, range=(3, 1000), doc="uv_sphere vertices per ring")
+    axes: list = spec([1.0, 1.0, 2.0], range=(1e-3, 1e3), doc="ellipsoid semi-axes")
+    path: str = spec("", doc="mesh file, relative to the preset")
+    radius: float = spec(1.0, range=(1e-6, 1e6), doc="the mesh is scaled to a sphere of this radius's volume")
+    perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
+
+
+@dataclass
+class Forces:
+    mode: str = spec("normalised", choices=("normalised", "raw"),
+                     doc="normalised: sigma/mu keep the radius; raw: the paper's kg, ke, maxdisp")
+    sigma: float | None = spec(None, range=(1e-6, 1.0), auto=True, doc="spring stiffness per step (auto: min(0.05, 0.5/max degree))")
+    mu: float = spec(0.2, range=(1e-6, 10.0), doc="step cap as a fraction of the edge length")
+    kg: float = spec(1.0, range=(1e-12, 1e12), doc="raw: repulsion constant")
+    ke: float = spec(1.0, range=(1e-12, 1e12), doc="raw: spring constant")
+    maxdisp: float = spec(0.05, range=(1e-12, 1e12), doc="raw: largest move per step")
+    per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
+    per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
+    repulsion: str = spec("direct", choices=("direct", "barnes-hut", "auto"))
+    theta: float = spec(0.5, range=(0.0, 2.0), doc="Barnes-Hut opening angle")
+
+
+@dataclass
+class Run:
+    steps: int = spec(100, range=(0, 10**8))
+    seed: int = spec(0, range=(0, 2**32 - 1))
+    dtype: str = spec("f32", choices=("f32", "f64"))
+    arch: str = spec("cpu", choices=("cpu", "gpu"))
+    box: list = spec([8.0, 8.0, 8.0], range=(1e-9, 1e12), doc="W, H, D of the clamping box, centred")
+    threads: int = spec(0, range=(0, 1024), doc="CPU threads (0: all)")
+    checkpoint_every: int = spec(0, range=(0, 10**8), doc="save the state every k steps for --resume (0: never)")
+
+
+@dataclass
+class Render:
+    width: int = spec(300, range=(8, 8192))
+    height: int = spec(300, range=(8, 8192))
+    shading: str = spec("phong", choices=("flat", "gouraud", "phong"))
+    wireframe: bool = spec(False)
+    ssaa: int = spec(1, choices=(1, 2, 4))
+    background: list = spec([0.06, 0.07, 0.10], range=(0.0, 1.0))
+    colour: list = spec([0.25, 0.55, 0.95], range=(0.0, 1.0))
+    azimuth: float = spec(30.0, range=(-3600.0, 3600.0))
+    elevation: float = spec(20.0, range=(-90.0, 90.0))
+    fov: float = spec(30.0, range=(1.0, 170.0))
+    distance: float | None = spec(None, range=(1e-6, 1e9), auto=True, doc="camera distance (auto: frame the droplet)")
+
+
+@dataclass
+class Output:
+    frames: bool = spec(True, doc="write frames/frame_NNNNN.png")
+    frame_every: int = spec(1, range=(1, 10**8))
+    video: bool = spec(True, doc="write video.mp4 (needs frames rendered)")
+    gif: bool = spec(False)
+    fps: int = spec(25, range=(1, 240))
+
+
+SECTIONS = {"mesh": Mesh, "forces": Forces, "run": Run, "render": Render, "output": Output}
+
+
+@dataclass
+class Preset:
+    name: str = "preset"
+    description: str = ""
+    mesh: Mesh = field(default_factory=Mesh)
+    forces: Forces = field(default_factory=Forces)
+    run: Run = field(default_factory=Run)
+    render: Render = field(default_factory=Render)
+    output: Output = field(default_factory=Output)
+    source: str = "<defaults>"  # where it was read from, for messages
+    base_dir: str = "."  # mesh paths are relative to this
+
+    def to_dict(self) -> dict:
+        """The resolved preset as TOML-able data (what run.json records and `s` in the viewer saves)."""
+        out: dict[str, Any] = {"name": self.name, "description": self.description}
+        for section in SECTIONS:
+            values = dataclasses.asdict(getattr(self, section))
+            out[section] = {k: ("auto" if v is None else v) for k, v in values.items()}
+        if out["mesh"]["path"]:
+            out["mesh"]["path"] = str(Path(self.base_dir, out["mesh"]["path"]).resolve())
+        return out
+
+    def mesh_path(self) -> Path:
+        return Path(self.base_dir, self.mesh.path)
+
+
+def _describe(meta) -> str:
+    if meta["choices"]:
+        return "one of " + ", ".join(repr(c) for c in meta["choices"])
+    return ""
+
+
+def _check(where: str, key: str, kind, meta, value):
+    """The value converted to the key's type, or BadInput naming where, key and what was expected."""
+    def bad(expected):
+        raise BadInput(f"{where} {key}: expected {expected}, got {value!r}")
+
+    if meta["auto"] and value == "auto":
+        return None
+    lo_hi = meta["range"]
+    rng = f" in [{lo_hi[0]:g}, {lo_hi[1]:g}]" if lo_hi else ""
+    auto = ' or "auto"' if meta["auto"] else ""
+    base = kind.replace(" | None", "")
+    if base == "bool":
+        if not isinstance(value, bool):
+            bad("true or false")
+    elif base == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            bad(f"an integer{rng}" + (f" ({_describe(meta)})" if meta["choices"] else "") + auto)
+        if lo_hi and not lo_hi[0] <= value <= lo_hi[1]:
+            bad(f"an integer{rng}")
+    elif base == "float":
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            bad(f"a finite number{rng}{auto}")
+        if lo_hi and not lo_hi[0] <= value <= lo_hi[1]:
+            bad(f"a number{rng}{auto}")
+        value = float(value)
+    elif base == "str":
+        if not isinstance(value, str):
+            bad(_describe(meta) or "a string")
+    elif base == "list":
+        if (not isinstance(value, list) or len(value) != 3
+                or any(isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) for x in value)):
+            bad(f"a list of 3 finite numbers{rng}")
+        if lo_hi and not all(lo_hi[0] <= x <= lo_hi[1] for x in value):
+            bad(f"3 numbers{rng}")
+        value = [float(x) for x in value]
+    if meta["choices"] and value not in meta["choices"]:
+        bad(_describe(meta))
+    return value
+
+
+def _unknown(where: str, key: str, known) -> BadInput:
+    close = difflib.get_close_matches(key, list(known), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; expected one of {', '.join(known)}"
+    return BadInput(f"{where}: unknown key {key!r}{hint}")
+
+
+def _section(cls, data: dict, where: str):
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    values = {}
+    for key, value in data.items():
+        if key not in known:
+            raise _unknown(where, key, known)
+        f = known[key]
+        values[key] = _check(where, key, str(f.type), f.metadata, value)
+    return cls(**values)
+
+
+def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") -> Preset:
+    top = {"name", "description", *SECTIONS}
+    for key, value in data.items():
+        if key not in top:
+            raise _unknown(source, key, sorted(top))
+        if key in SECTIONS and not isinstance(value, dict):
+            raise BadInput(f"{source}: [{key}] must be a table of keys, got {value!r}")
+        if key in ("name", "description") and not isinstance(value, str):
+            raise BadInput(f"{source}: {key}: expected a string, got {value!r}")
+    sections = {name: _section(cls, data.get(name, {}), f"{source}: [{name}]") for name, cls in SECTIONS.items()}
+    preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
+                    source=source, base_dir=str(base_dir), **sections)
+    _check_mesh(preset, data.get("mesh", {}))
+    return preset
+
+
+def _check_mesh(preset: Preset, given: dict) -> None:
+    where = f"{preset.source}: [mesh]"
+    kind = preset.mesh.kind
+    for key in given:
+        if key not in ("kind", "radius", "perturb", *MESH_KINDS[kind]):
+            raise BadInput(f"{where} {key}: does not apply to kind {kind!r} (its keys: {', '.join(MESH_KINDS[kind])})")
+    if kind == "file":
+        if not preset.mesh.path:
+            raise BadInput(f"{where} path: expected a mesh file for kind 'file'")
+        path = preset.mesh_path()
+        if not path.is_file():
+            raise BadInput(f"{where} path: mesh file not found: {path}")
+
+
+def parse_overrides(items) -> dict:
+    """`section.key=value` strings into nested data; a value is read as TOML, else kept as a string."""
+    out: dict = {}
+    for item in items or ():
+        name, eq, text = item.partition("=")
+        section, dot, key = name.strip().partition(".")
+        if not eq or not dot or not section or not key:
+            raise BadInput(f"--set {item!r}: expected section.key=value, e.g. run.steps=50")
+        try:
+            value = tomllib.loads(f"v = {text}")["v"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        out.setdefault(section, {})[key] = value
+    return out
+
+
+def merge(data: dict, overrides: dict) -> dict:
+    merged = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    for section, values in overrides.items():
+        if section in ("name", "description"):
+            raise BadInput(f"--set {section}: only section.key is accepted")
+        if not isinstance(merged.setdefault(section, {}), dict):
+            raise BadInput(f"--set {section}.*: {section} is not a section")
+        merged[section].update(values)
+    return merged
+
+
+def read_toml(path: str | Path) -> dict:
+    path = Path(path)
+    if path.is_dir():
+        raise BadInput(f"{path}: is a folder; expected a preset .toml file")
+    try:
+        text = path.read_bytes().decode("utf-8")
+    except FileNotFoundError:
+        raise BadInput(f"{path}: preset not found (try `tifluid presets`)") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{path}: cannot read the preset ({exc})") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInput(f"{path}: not valid TOML ({exc})") from None
+
+
+def resolve_path(name: str | Path) -> Path:
+    """A preset path as given, or the name of a shipped preset (`paper`, `paper.toml`)."""
+    path = Path(name)
+    if not path.exists():
+        shipped = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+        if shipped.is_file():
+            return shipped
+    return path
+
+
+def load(path: str | Path, overrides=()) -> Preset:
+    """Read, override (`--set section.key=value` strings) and validate a preset."""
+    path = resolve_path(path)
+    data = merge(read_toml(path), parse_overrides(overrides))
+    return from_dict(data, source=str(path), base_dir=path.parent)
+
+
+def shipped() -> list[Path]:
+    return sorted(p for p in PRESET_DIR.glob("*.toml"))
+
+
+def dumps(preset: Preset) -> str:
+    """The preset as TOML text that `load` reads back to an equal preset."""
+    data = preset.to_dict()
+    lines = [f"name = {_toml(data['name'])}", f"description = {_toml(data['description'])}"]
+    for section in SECTIONS:
+        lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
+    return "\n".join(lines) + "\n"
+
+
+def _toml(value) -> str:
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, float)):
+        return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_toml(v) for v in value) + "]"
+    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'

@@ -1,0 +1,534 @@
+"""Headless rendering of a triangle mesh: a look-at camera and a small rasteriser in Taichi kernels.
+
+The pipeline, one kernel per stage (like tinyrenderer):
+
+1. `vertex_stage`: smooth vertex normals (area-weighted face normals), the perspective transform
+   to screen coordinates, and per-vertex lighting for Gouraud shading.
+2. `cover`: per triangle, walk its screen bounding box, test pixel centres with integer edge
+   functions (top-left rule) and keep the nearest triangle with one `atomic_min` on a packed
+   (depth, triangle id) word: a visibility buffer.
+3. `shade`: per pixel, read the triangle id back, recompute barycentrics, light, draw the
+   wireframe, box-filter the ssaa samples, gamma-correct through a lookup table and pack RGB.
+
+Colours given by the caller (mesh colour, background) are display (sRGB) values in 0..1;
+lighting and the ssaa average happen in linear light.
+"""
+# No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from tifluid._ti import current_arch, init, ti
+from tifluid.errors import BadInput
+from tifluid.frames import write_png
+
+SHADINGS = ("flat", "gouraud", "phong")
+SSAA = (1, 2, 4)
+
+WATER = (0.22, 0.52, 0.86)                      # default droplet colour
+BACKGROUND = ((0.97, 0.98, 1.0), (0.78, 0.83, 0.89))  # vertical gradient, top to bottom
+LINE = (0.04, 0.06, 0.10)                       # wireframe colour
+
+# Lighting constants (linear light).
+AMBIENT = 0.16
+SPECULAR = 0.55
+SHININESS = 48.0
+LINE_ALPHA = 0.9
+
+SUB = 8                       # sub-pixel bits of the fixed-point screen coordinates
+ONE = 1 << SUB
+HALF = ONE // 2
+GUARD = float(1 << 21)        # |screen coord| limit in pixels, so i64 edge functions never overflow
+EMPTY = 0xFFFFFFFFFFFFFFFF    # visibility word of a pixel no triangle covers
+LUT_SIZE = 4096
+
+vec2i = ti.types.vector(2, ti.i64)
+
+
+# --------------------------------------------------------------------------------------------
+# Camera
+# --------------------------------------------------------------------------------------------
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64)
+    n = np.linalg.norm(v)
+    return v / n if n > 0 else v
+
+
+@dataclass
+class Camera:
+    """Orbit camera: looks at `target` from `distance`, at `azimuth` around `up` and `elevation` above
+    the plane normal to `up` (degrees). `fov` is the vertical field of view in degrees."""
+
+    target: tuple = (0.0, 0.0, 0.0)
+    azimuth: float = 30.0
+    elevation: float = 20.0
+    distance: float | None = None   # None: fitted to the mesh by `render` (4.0 if used bare)
+    fov: float = 30.0
+    up: tuple = (0.0, 0.0, 1.0)
+
+    @classmethod
+    def framing(cls, vertices, azimuth=30.0, elevation=20.0, fov=30.0, margin=1.15, aspect=1.0) -> "Camera":
+        """A camera on the bounding-box centre whose view holds the bounding sphere, `margin` to spare."""
+        v = np.asarray(vertices, dtype=np.float64).reshape(-1, 3)
+        if len(v) == 0:
+            return cls(azimuth=azimuth, elevation=elevation, distance=4.0, fov=fov)
+        centre = (v.min(axis=0) + v.max(axis=0)) / 2
+        radius = max(float(np.linalg.norm(v - centre, axis=1).max()), 1e-9)
+        return cls(tuple(centre.tolist()), azimuth, elevation, _fit_distance(radius, fov, margin, aspect), fov)
+
+    def _basis(self):
+        """(e1, e2, up): a right-handed frame where azimuth 0 looks from +e1."""
+        up = _unit(self.up)
+        ref = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = _unit(ref - up * (ref @ up))
+        return e1, np.cross(up, e1), up
+
+    def _distance(self) -> float:
+        return 4.0 if self.distance is None else float(self.distance)
+
+    def eye(self) -> np.ndarray:
+        e1, e2, up = self._basis()
+        az, el = math.radians(self.azimuth), math.radians(self.elevation)
+        towards_eye = math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * up
+        return np.asarray(self.target, dtype=np.float64) + self._distance() * towards_eye
+
+    def axes(self):
+        """(right, true up, forward) of the image, in world coordinates."""
+        e1, e2, _ = self._basis()
+        az = math.radians(self.azimuth)
+        forward = _unit(np.asarray(self.target, dtype=np.float64) - self.eye())
+        right = -math.sin(az) * e1 + math.cos(az) * e2     # horizontal, so no degeneracy at the poles
+        return right, np.cross(right, forward), forward
+
+    def view_matrix(self) -> np.ndarray:
+        """World to camera (OpenGL convention: the camera looks down its -z)."""
+        r, u, f = self.axes()
+        eye = self.eye()
+        m = np.eye(4)
+        m[0, :3], m[1, :3], m[2, :3] = r, u, -f
+        m[:3, 3] = -m[:3, :3] @ eye
+        return m
+
+    def projection(self, aspect, near=None, far=None) -> np.ndarray:
+        """Perspective (gluPerspective); aspect = width / height."""
+        near = self._distance() / 100 if near is None else near
+        far = self._distance() * 100 if far is None else far
+        f = 1.0 / math.tan(math.radians(self.fov) / 2)
+        return np.array([[f / aspect, 0, 0, 0],
+                         [0, f, 0, 0],
+                         [0, 0, (far + near) / (near - far), 2 * far * near / (near - far)],
+                         [0, 0, -1, 0]])
+
+
+def _fit_distance(radius, fov, margin, aspect) -> float:
+    half = math.radians(fov) / 2
+    half = min(half, math.atan(math.tan(half) * aspect))   # the narrower of the two view angles
+    return margin * radius / math.sin(half)
+
+
+def _fitted(camera, vertices, aspect) -> Camera:
+    if camera is None:
+        return Camera.framing(vertices, aspect=aspect)
+    if camera.distance is None:
+        fit = Camera.framing(vertices, camera.azimuth, camera.elevation, camera.fov, aspect=aspect)
+        return Camera(camera.target, camera.azimuth, camera.elevation, fit.distance, camera.fov, camera.up)
+    return camera
+
+
+# --------------------------------------------------------------------------------------------
+# Kernel helpers
+# --------------------------------------------------------------------------------------------
+
+@ti.func
+def edge(a, b, p):
+    """Twice the signed area of (a, b, p); positive when p is inside a front-facing triangle's edge a->b
+    (screen y points down, so counter-clockwise on screen means clockwise in these coordinates)."""
+    return (b[1] - a[1]) * (p[0] - a[0]) - (b[0] - a[0]) * (p[1] - a[1])
+
+
+@ti.func
+def owns_edge(a, b):
+    """Top-left rule: a pixel centre exactly on edge a->b belongs to this triangle iff it would be inside
+    after nudging it by (eps, eps^2). The neighbour sees the edge reversed, so exactly one owns it."""
+    d = b - a
+    return (d[1] > 0) or (d[1] == 0 and d[0] < 0)
+
+
+@ti.func
+def first_centre(lo):
+    """First pixel index whose centre (i + 1/2) is >= lo (fixed point)."""
+    i = 0
+    if lo > HALF:
+        i = ti.i32((lo - HALF + ONE - 1) // ONE)
+    return i
+
+
+@ti.func
+def last_centre(hi):
+    """Last pixel index whose centre is <= hi (fixed point); -1 if none."""
+    i = -1
+    if hi >= HALF:
+        i = ti.i32((hi - HALF) // ONE)
+    return i
+
+
+@ti.func
+def depth_key(inv_w, tri):
+    """Visibility word: nearer (larger 1/w) sorts lower; ties go to the lower triangle id.
+    The bits of a positive float sort like the float itself."""
+    depth_bits = ti.u32(0xFFFFFFFF) - ti.bit_cast(ti.f32(inv_w), ti.u32)
+    return (ti.u64(depth_bits) << ti.u64(32)) | ti.u64(tri)
+
+
+@ti.func
+def lit(albedo, n, to_eye, light):
+    """Ambient + Lambert + Blinn-Phong highlight from one white directional light."""
+    diffuse = ti.max(n.dot(light), 0.0)
+    spec = 0.0
+    if diffuse > 0:
+        h = (light + to_eye).normalized()
+        spec = ti.max(n.dot(h), 0.0) ** SHININESS
+    return albedo * (AMBIENT + (1.0 - AMBIENT) * diffuse) + SPECULAR * spec
+
+
+@ti.func
+def unit(v):
+    return v / ti.max(v.norm(), 1e-30)
+
+
+FLAT, GOURAUD, PHONG = 0, 1, 2
+
+
+@ti.data_oriented
+class _Buffers:
+    """All fields of one Renderer, in one SNodeTree. Replaced as a whole when a bigger mesh comes,
+    so each instance gets its own compiled kernels."""
+
+    def __init__(self, width, height, ssaa, max_vertices, max_triangles):
+        self.width, self.height, self.ssaa = width, height, ssaa
+        self.max_vertices, self.max_triangles = max_vertices, max_triangles
+        fb = ti.FieldsBuilder()
+        self.pos = ti.Vector.field(3, ti.f32)        # world position
+        self.normal = ti.Vector.field(3, ti.f32)     # smooth vertex normal
+        self.vcol = ti.Vector.field(3, ti.f32)       # Gouraud vertex colour (linear)
+        self.scr = ti.Vector.field(2, ti.i64)        # screen position, fixed point (SUB bits)
+        self.inv_w = ti.field(ti.f32)                # 1/w; 0 marks a vertex behind the camera
+        fb.dense(ti.i, max_vertices).place(self.pos, self.normal, self.vcol, self.scr, self.inv_w)
+        self.tri = ti.Vector.field(3, ti.i32)
+        fb.dense(ti.i, max_triangles).place(self.tri)
+        self.vbuf = ti.field(ti.u64)
+        fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.vbuf)
+        self.lut = ti.field(ti.i32)
+        fb.dense(ti.i, LUT_SIZE).place(self.lut)
+        self.tree = fb.finalize()
+        self.lut.from_numpy(_gamma_lut())
+
+    @ti.kernel
+    def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.math.vec3, ndim=1),
+                     faces: ti.types.ndarray(dtype=ti.math.ivec3, ndim=1),
+                     mvp: ti.math.mat4, eye: ti.math.vec3, light: ti.math.vec3, albedo: ti.math.vec3,
+                     gouraud: ti.i32):
+        sw = ti.cast(self.width * self.ssaa, ti.f32)
+        sh = ti.cast(self.height * self.ssaa, ti.f32)
+        for v in range(verts.shape[0]):
+            self.pos[v] = verts[v]
+            self.normal[v] = ti.math.vec3(0.0)
+        for f in range(faces.shape[0]):
+            self.tri[f] = faces[f]
+        # Serial, so the float sums run in one fixed order: same mesh, same bytes, every time.
+        ti.loop_config(serialize=True)
+        for f in range(faces.shape[0]):
+            i, j, k = self.tri[f]
+            # |cross| is twice the area: summing raw cross products weights faces by area.
+            n = (self.pos[j] - self.pos[i]).cross(self.pos[k] - self.pos[i])
+            self.normal[i] += n
+            self.normal[j] += n
+            self.normal[k] += n
+        for v in range(verts.shape[0]):
+            n = unit(self.normal[v])
+            self.normal[v] = n
+            p = self.pos[v]
+            clip = mvp @ ti.math.vec4(p, 1.0)
+            inv_w = 0.0
+            sx = 0.0
+            sy = 0.0
+            if clip.z > -clip.w:              # in front of the near plane
+                inv_w = 1.0 / clip.w
+                sx = (clip.x * inv_w * 0.5 + 0.5) * sw
+                sy = (0.5 - clip.y * inv_w * 0.5) * sh     # row 0 at the top
+                if ti.abs(sx) > GUARD or ti.abs(sy) > GUARD:
+                    inv_w = 0.0
+            self.inv_w[v] = inv_w
+            self.scr[v] = vec2i(ti.round(sx * ONE, ti.i64), ti.round(sy * ONE, ti.i64))
+            if gouraud:
+                self.vcol[v] = lit(albedo, n, unit(eye - p), light)
+        for y, x in self.vbuf:
+            self.vbuf[y, x] = ti.u64(EMPTY)
+
+    @ti.kernel
+    def cover(self, n_faces: ti.i32):
+        w_max = self.width * self.ssaa - 1
+        h_max = self.height * self.ssaa - 1
+        for f in range(n_faces):
+            i, j, k = self.tri[f]
+            iw = ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
+            a, b, c = self.scr[i], self.scr[j], self.scr[k]
+            area = edge(a, b, c)
+            # Skip back faces (hidden on a closed mesh), degenerate ones and any behind the camera.
+            if area > 0 and iw.min() > 0:
+                x0 = ti.max(first_centre(ti.min(a[0], b[0], c[0])), 0)
+                x1 = ti.min(last_centre(ti.max(a[0], b[0], c[0])), w_max)
+                y0 = ti.max(first_centre(ti.min(a[1], b[1], c[1])), 0)
+                y1 = ti.min(last_centre(ti.max(a[1], b[1], c[1])), h_max)
+                # A pixel on an edge it does not own must be strictly inside: shift by -1 and test >= 0.
+                bias0 = 0 if owns_edge(b, c) else -1
+                bias1 = 0 if owns_edge(c, a) else -1
+                bias2 = 0 if owns_edge(a, b) else -1
+                inv_area = 1.0 / ti.f32(area)
+                for y in range(y0, y1 + 1):
+                    p = vec2i(ti.i64(x0) * ONE + HALF, ti.i64(y) * ONE + HALF)
+                    w0 = edge(b, c, p)
+                    w1 = edge(c, a, p)
+                    w2 = edge(a, b, p)
+                    for x in range(x0, x1 + 1):
+                        if w0 + bias0 >= 0 and w1 + bias1 >= 0 and w2 + bias2 >= 0:
+                            # 1/w is affine in screen space, so plain barycentrics interpolate it.
+                            inv_w = (ti.f32(w0) * iw[0] + ti.f32(w1) * iw[1] + ti.f32(w2) * iw[2]) * inv_area
+                            ti.atomic_min(self.vbuf[y, x], depth_key(inv_w, f))
+                        # Edge functions are linear in x: step by d/dx times one pixel.
+                        w0 += (c[1] - b[1]) * ONE
+                        w1 += (a[1] - c[1]) * ONE
+                        w2 += (b[1] - a[1]) * ONE
+
+    @ti.func
+    def sample(self, px, py, mode, wire, eye, light, albedo, bg_top, bg_bottom, line):
+        """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer."""
+        s = self.ssaa
+        colour = ti.math.mix(bg_top, bg_bottom, (py + 0.5) / (self.height * s))
+        key = self.vbuf[py, px]
+        if key != ti.u64(EMPTY):
+            f = ti.i32(key & ti.u64(0xFFFFFFFF))
+            i, j, k = self.tri[f]
+            a = ti.cast(self.scr[i], ti.f32) / ONE
+            b = ti.cast(self.scr[j], ti.f32) / ONE
+            c = ti.cast(self.scr[k], ti.f32) / ONE
+            p = ti.math.vec2(px + 0.5, py + 0.5)
+            e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
+            lam = e / edge(a, b, c)                              # screen-space barycentrics
+            mu = lam * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
+            mu /= mu.sum()                                       # perspective-correct barycentrics
+            if mode == FLAT:
+                pi, pj, pk = self.pos[i], self.pos[j], self.pos[k]
+                n = unit((pj - pi).cross(pk - pi))
+                colour = lit(albedo, n, unit(eye - (pi + pj + pk) / 3.0), light)
+            elif mode == GOURAUD:
+                colour = mu[0] * self.vcol[i] + mu[1] * self.vcol[j] + mu[2] * self.vcol[k]
+            else:
+                n = unit(mu[0] * self.normal[i] + mu[1] * self.normal[j] + mu[2] * self.normal[k])
+                world = mu[0] * self.pos[i] + mu[1] * self.pos[j] + mu[2] * self.pos[k]
+                colour = lit(albedo, n, unit(eye - world), light)
+            if wire:
+                # Distance (in output pixels) to the nearest edge: |edge function| / edge length.
+                d = ti.min(ti.abs(e[0]) / (c - b).norm(), ti.abs(e[1]) / (a - c).norm(),
+                           ti.abs(e[2]) / (b - a).norm()) / s
+                # Each side of a shared edge paints a 1 px ramp: a ~1 px line in all.
+                colour = ti.math.mix(colour, line, LINE_ALPHA * ti.math.clamp(1.0 - d, 0.0, 1.0))
+        return colour
+
+    @ti.kernel
+    def shade(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2), mode: ti.i32, wire: ti.i32,
+              eye: ti.math.vec3, light: ti.math.vec3, albedo: ti.math.vec3,
+              bg_top: ti.math.vec3, bg_bottom: ti.math.vec3, line: ti.math.vec3):
+        s = self.ssaa
+        # Rows in parallel, pixels of a row in order (cache friendly, cheap to schedule).
+        for y in range(self.height):
+            for x in range(self.width):
+                c = ti.math.vec3(0.0)
+                for sy, sx in ti.ndrange(s, s):
+                    c += self.sample(x * s + sx, y * s + sy, mode, wire, eye, light, albedo,
+                                     bg_top, bg_bottom, line)
+                rgb = ti.math.clamp(c / (s * s), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
+                r = self.lut[ti.i32(rgb[0])]
+                g = self.lut[ti.i32(rgb[1])]
+                bl = self.lut[ti.i32(rgb[2])]
+                out[y, x] = ti.u32(r | (g << 8) | (bl << 16))
+
+    def destroy(self):
+        self.tree.destroy()
+
+
+def _gamma_lut() -> np.ndarray:
+    """Linear light (LUT_SIZE steps over 0..1) to 8-bit sRGB."""
+    c = np.linspace(0.0, 1.0, LUT_SIZE)
+    srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
+    return np.round(srgb * 255).astype(np.int32)
+
+
+def _to_linear(c) -> np.ndarray:
+    c = np.asarray(c, dtype=np.float64)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# Argument checks
+# --------------------------------------------------------------------------------------------
+
+def _check_size(width, height, ssaa):
+    for name, v in (("width", width), ("height", height)):
+        if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
+            raise BadInput(f"{name}: expected a positive integer, got {v!r}")
+    if ssaa not in SSAA or isinstance(ssaa, bool):
+        raise BadInput(f"ssaa: expected one of 1, 2, 4, got {ssaa!r}")
+
+
+def _check_colour(name, c, allow_pair):
+    try:
+        a = np.asarray(c, dtype=np.float64)
+    except (TypeError, ValueError):
+        a = None
+    shapes = ((3,), (2, 3)) if allow_pair else ((3,),)
+    if a is None or a.shape not in shapes or not np.all(np.isfinite(a)) or a.min() < 0 or a.max() > 1:
+        what = "an RGB triple or a (top, bottom) pair of triples" if allow_pair else "an RGB triple"
+        raise BadInput(f"{name}: expected {what} of floats in 0..1, got {c!r}")
+    return a if a.ndim == 2 else np.stack([a, a])
+
+
+def _check_mesh(vertices, faces):
+    try:
+        v = np.ascontiguousarray(vertices, dtype=np.float32)
+        f = np.ascontiguousarray(faces, dtype=np.int32)
+    except (TypeError, ValueError) as e:
+        raise BadInput(f"vertices/faces: expected numeric arrays ({e})") from None
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise BadInput(f"vertices: expected an (N, 3) array, got shape {v.shape}")
+    if f.size == 0:
+        f = f.reshape(0, 3)
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise BadInput(f"faces: expected an (F, 3) integer array, got shape {f.shape}")
+    if len(f) and (f.min() < 0 or f.max() >= len(v)):
+        raise BadInput(f"faces: expected vertex indices in 0..{len(v) - 1}, got {f.min()}..{f.max()}")
+    if not np.all(np.isfinite(v)):
+        raise BadInput("vertices: expected finite coordinates, got NaN or inf")
+    return v, f
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
+class Renderer:
+    """An offscreen renderer of one image size; keeps its buffers between frames.
+
+    A mesh bigger than the buffers reallocates them (and recompiles the kernels) once.
+    Call `close()` (or use it as a context manager) to free the buffers.
+    """
+
+    def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None):
+        _check_size(width, height, ssaa)
+        if current_arch() is None:     # never restart a Taichi someone else started
+            init("cpu")
+        self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
+        max_triangles = max(int(max_triangles), 1)
+        max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
+        self._buf = _Buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+
+    def _reserve(self, n_vertices, n_faces):
+        b = self._buf
+        if n_vertices <= b.max_vertices and n_faces <= b.max_triangles:
+            return
+        grow = lambda need, have: have if need <= have else max(need, have * 3 // 2)  # noqa: E731
+        new = (grow(n_vertices, b.max_vertices), grow(n_faces, b.max_triangles))
+        b.destroy()
+        self._buf = None
+        self._buf = _Buffers(self.width, self.height, self.ssaa, *new)
+
+    def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
+               background=BACKGROUND, colour=WATER) -> np.ndarray:
+        """Render one frame; returns a new uint8 array (height, width, 3)."""
+        if self._buf is None:
+            raise BadInput("renderer: already closed")
+        if shading not in SHADINGS:
+            raise BadInput(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
+        bg = _to_linear(_check_colour("background", background, allow_pair=True))
+        albedo = _to_linear(_check_colour("colour", colour, allow_pair=False)[0])
+        v, f = _check_mesh(vertices, faces)
+        self._reserve(len(v), len(f))
+
+        camera = _fitted(camera, v, self.width / self.height)
+        mvp = (camera.projection(self.width / self.height) @ camera.view_matrix()).astype(np.float32)
+        eye = camera.eye().astype(np.float32)
+        right, up, forward = camera.axes()
+        light = _unit(-forward + 0.55 * up - 0.35 * right).astype(np.float32)   # headlight, up-left
+        mode = SHADINGS.index(shading)
+
+        b = self._buf
+        if len(v) and len(f):
+            b.vertex_stage(v, f, mvp, eye, light, albedo, int(mode == GOURAUD))
+        else:
+            b.vertex_stage(np.zeros((1, 3), np.float32), np.zeros((0, 3), np.int32), mvp, eye, light,
+                           albedo, 0)
+        b.cover(len(f) if len(v) else 0)
+        out = np.empty((self.height, self.width), dtype=np.uint32)
+        b.shade(out, mode, int(bool(wireframe)), eye, light, albedo, bg[0], bg[1],
+                _to_linear(LINE))
+        # Packed little-endian RGBX -> (H, W, 3).
+        return np.ascontiguousarray(out.view(np.uint8).reshape(self.height, self.width, 4)[..., :3])
+
+    def triangle_ids(self) -> np.ndarray:
+        """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty."""
+        if self._buf is None:
+            raise BadInput("renderer: already closed")
+        key = self._buf.vbuf.to_numpy()
+        ids = (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
+        ids[key == np.uint64(EMPTY)] = -1
+        return ids
+
+    def close(self):
+        if self._buf is not None:
+            self._buf.destroy()
+            self._buf = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+_shared: dict = {}
+
+
+def render(vertices, faces, camera=None, width=300, height=300, shading="phong", wireframe=False,
+           ssaa=1, background=BACKGROUND, colour=WATER) -> np.ndarray:
+    """One-off render; reuses one cached Renderer while the image size stays the same."""
+    _check_size(width, height, ssaa)
+    key = (int(width), int(height), int(ssaa))
+    r = _shared.get(key)
+    if r is None:
+        for old in _shared.values():
+            old.close()
+        _shared.clear()
+        r = _shared[key] = Renderer(*key)
+    return r.render(vertices, faces, camera=camera, shading=shading, wireframe=wireframe,
+                    background=background, colour=colour)
+
+
+def render_file(mesh_path, out_png, **kwargs) -> np.ndarray:
+    """Render any mesh trimesh reads to a PNG (written atomically); returns the image."""
+    import trimesh
+
+    try:
+        mesh = trimesh.load(str(mesh_path), force="mesh")
+    except Exception as e:  # trimesh raises many kinds
+        raise BadInput(f"{mesh_path}: cannot read a mesh ({e})") from None
+    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
+        raise BadInput(f"{mesh_path}: expected a triangle mesh, found no faces")
+    image = render(mesh.vertices, mesh.faces, **kwargs)
+    write_png(out_png, image)
+    return image
+
+
+__all__ = ["Camera", "Renderer", "render", "render_file", "write_png", "SHADINGS"]
