@@ -42,6 +42,8 @@ from tifluid._ti import ti
 MORTON_BITS = 21          # bits per axis: 3 * 21 = 63-bit keys
 DIRECT_MAX = 8            # an accepted cell of at most this many points is summed directly instead
 DEFAULT_THETA = 0.5
+ALPHA = 0.0
+THMAX = 0.9
 DEFAULT_LEAF_SIZE = 16
 
 
@@ -134,7 +136,7 @@ def _sym3(s):
 @ti.kernel
 def _moments(spos: ti.template(), start: ti.template(), end: ti.template(), com: ti.template(),
              bmax2: ti.template(), mass: ti.template(), quad: ti.template(), octu: ti.template(),
-             n_nodes: ti.i32):
+             ropen2: ti.template(), n_nodes: ti.i32, theta: ti.f64, alpha: ti.f64, thmax: ti.f64, n: ti.f64, L: ti.f64):
     for k in range(n_nodes):
         a, b = start[k], end[k]
         # centre of mass as an offset from the first point: small numbers, no cancellation in f32
@@ -152,6 +154,10 @@ def _moments(spos: ti.template(), start: ti.template(), end: ti.template(), com:
             q += _sym2(s)
             o += _sym3(s)
         com[k], bmax2[k], mass[k], quad[k], octu[k] = c, r2max, ti.cast(b - a, spos.dtype), q, o
+        bb = ti.sqrt(ti.cast(r2max, ti.f64))
+        ro = bb / theta * ti.pow((b - a) / n * L / ti.max(bb, 1e-30), alpha)
+        ro = ti.max(ro, bb / thmax)
+        ropen2[k] = ti.cast(ro * ro, spos.dtype)
 
 
 @ti.func
@@ -187,7 +193,7 @@ def _near_field(spos: ti.template(), p, a, b):
 @ti.kernel
 def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), end: ti.template(),
               skip: ti.template(), com: ti.template(), bmax2: ti.template(), mass: ti.template(),
-              quad: ti.template(), octu: ti.template(), out: ti.template(),
+              quad: ti.template(), octu: ti.template(), out: ti.template(), ropen2: ti.template(),
               n: ti.i32, n_nodes: ti.i32, theta2: ti.f64, kg2: ti.f64):
     t2 = ti.cast(theta2, spos.dtype)
     for k in range(n):  # sorted order: neighbouring threads walk similar paths
@@ -198,7 +204,7 @@ def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), en
             r = p - com[node]
             r2 = r.dot(r)
             leaf = skip[node] == node + 1
-            if r2 * t2 > bmax2[node] and (not leaf or end[node] - start[node] > DIRECT_MAX):
+            if r2 > ropen2[node] and (not leaf or end[node] - start[node] > DIRECT_MAX):
                 f += _far_field(r, mass[node], quad[node], octu[node])
                 node = skip[node]
             elif leaf:
@@ -243,8 +249,8 @@ class BarnesHutRepulsion:
         dt = self.dtype
         self.start, self.end, self.skip = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
         self.com, self.quad, self.octu = ti.Vector.field(3, dt), ti.Vector.field(6, dt), ti.Vector.field(10, dt)
-        self.bmax2, self.mass = ti.field(dt), ti.field(dt)
-        for f in (self.start, self.end, self.skip, self.com, self.bmax2, self.mass, self.quad, self.octu):
+        self.bmax2, self.mass, self.ropen2 = ti.field(dt), ti.field(dt), ti.field(dt)
+        for f in (self.ropen2, self.start, self.end, self.skip, self.com, self.bmax2, self.mass, self.quad, self.octu):
             fb.dense(ti.i, capacity).place(f)
         self._nodes_tree = fb.finalize()
         self.capacity = capacity
@@ -262,14 +268,15 @@ class BarnesHutRepulsion:
         self.perm.from_numpy(order.astype(np.int32))
         for field, a in ((self.start, start), (self.end, end), (self.skip, skip)):
             field.from_numpy(np.pad(a, (0, self.capacity - self.n_nodes)))
+        L = float((p.max(0) - p.min(0)).max())
         _moments(self.spos, self.start, self.end, self.com, self.bmax2, self.mass, self.quad, self.octu,
-                 self.n_nodes)
+                 self.ropen2, self.n_nodes, max(self.theta, 1e-30), ALPHA, THMAX, self.n, L)
 
     def compute(self, pos, out, kg2: float) -> None:
         """out[i] = R_i for positions pos (both ti.Vector.field(3, dtype, shape=(n,)))."""
         self.build(pos)
         _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.mass,
-                  self.quad, self.octu, out, self.n, self.n_nodes, self.theta ** 2, kg2)
+                  self.quad, self.octu, out, self.ropen2, self.n, self.n_nodes, self.theta ** 2, kg2)
 
     def close(self) -> None:
         for tree in (self._points_tree, self._nodes_tree):

@@ -37,10 +37,14 @@ def edge_scale(vertices, faces) -> float:
 
 
 def normalised(vertices, faces, sigma: float | None = None, mu: float = 0.2) -> Constants:
-    """kg, ke, maxdisp for a droplet that keeps the size the mesh has now."""
+    """kg, ke, maxdisp for a droplet whose sphere has the volume the mesh has now.
+
+    L is measured on the mesh's sphere (`onto_sphere_of_volume`), so a cube or an ellipsoid
+    relaxes to about the radius of a sphere of its volume.
+    """
     sigma = default_sigma(faces) if sigma is None else sigma
     n, e = len(vertices), len(meshes.edges(faces))
-    L = edge_scale(vertices, faces)
+    L = edge_scale(onto_sphere_of_volume(vertices, faces), faces)
     return Constants(kg=float(np.sqrt(2 * e * sigma * L**2 / (n * (n - 1)))), ke=L / sigma, maxdisp=mu * L)
 
 
@@ -70,7 +74,7 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
     from scipy.optimize import lsq_linear, nnls
     from scipy.sparse import coo_matrix
 
-    p = _onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
+    p = onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
     edge_list = meshes.edges(faces)
     d = p[edge_list[:, 0]] - p[edge_list[:, 1]]
     pull = d * np.linalg.norm(d, axis=1, keepdims=True)  # the spring term per unit 1/ke
@@ -84,10 +88,17 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
     return lsq_linear(A.tocsr(), b, bounds=(0, np.inf), lsmr_tol="auto", tol=1e-12, max_iter=5000).x
 
 
-def _onto_sphere_of_volume(vertices, faces) -> np.ndarray:
-    radius = (3 * meshes.signed_volume(vertices, faces) / (4 * np.pi)) ** (1 / 3)
-    centred, _ = meshes.normalised(vertices, faces, radius)  # same size, centred on the solid centroid
-    return centred / np.linalg.norm(centred, axis=1, keepdims=True) * radius
+def onto_sphere_of_volume(vertices, faces) -> np.ndarray:
+    """The mesh on the sphere of its own volume: centred, made isotropic by its solid second
+    moments (a stretched icosphere becomes the icosphere again), then pushed out radially."""
+    from .metrics import solid_moments
+
+    volume, centroid, moments = solid_moments(vertices, faces)
+    evals, evecs = np.linalg.eigh(moments)
+    whiten = evecs @ np.diag(evals ** -0.5) @ evecs.T
+    p = (np.asarray(vertices, np.float64) - centroid) @ whiten
+    radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    return p / np.linalg.norm(p, axis=1, keepdims=True) * radius
 
 
 def stable_scale(vertices, faces, edge_inv_ke, sigma: float) -> float:

@@ -287,6 +287,8 @@ def dumps(preset: Preset) -> str:
     """The preset as TOML text that `load` reads back to an equal preset."""
     data = preset.to_dict()
     lines = [f"name = {_toml(data['name'])}", f"description = {_toml(data['description'])}"]
+    used = ("kind", "radius", "perturb", *MESH_KINDS[preset.mesh.kind])
+    data["mesh"] = {k: v for k, v in data["mesh"].items() if k in used}
     for section in SECTIONS:
         lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
     return "\n".join(lines) + "\n"

@@ -1,0 +1,80 @@
+"""Shipped presets: they load, run, and reproduce the paper's finding."""
+import numpy as np
+import pytest
+
+from tifluid import presets, runner
+from tifluid.errors import BadInput
+from tifluid.metrics import shape_metrics
+
+SHIPPED = [p.stem for p in presets.shipped()]
+
+
+def relax(name, steps, **overrides):
+    preset = presets.load(name, [f"{k.replace('__', '.')}={v}" for k, v in overrides.items()])
+    sim = runner.build_simulation(preset)
+    sim.step(steps)
+    m = shape_metrics(sim.vertices, sim.faces)
+    sim.close()
+    return m
+
+
+def test_presets_are_shipped():
+    assert {"paper", "icosphere", "football", "football-fixed", "cube", "ellipsoid"} <= set(SHIPPED)
+
+
+@pytest.mark.parametrize("name", SHIPPED)
+def test_every_shipped_preset_loads_and_steps(name):
+    preset = presets.load(name)
+    if preset.name.startswith("compare"):
+        pytest.skip("a report preset")
+    sim = runner.build_simulation(preset)
+    sim.step(2)
+    assert np.isfinite(sim.vertices).all()
+    sim.close()
+
+
+def test_football_forms_and_the_fixes_stay_round():
+    assert relax("football", 500)["pole_ratio"] >= 2.0
+    ico = relax("icosphere", 500)
+    assert ico["axis_ratio"] <= 1.03 and ico["sphericity"] >= 0.995
+    assert relax("football-fixed", 500)["pole_ratio"] <= 1.05
+
+
+def test_paper_preset_matches_the_study():
+    m = relax("paper", 100)
+    assert m["axis_ratio"] <= 1.03 and m["sphericity"] >= 0.97 and m["radius_deviation"] <= 0.07
+    assert m["inverted_faces"] == 0
+
+
+def test_normalised_constants_set_the_radius():
+    # a 1.5:1 ellipsoid of unit-sphere volume relaxes back to a sphere of radius ~1
+    m = relax("ellipsoid", 1000, mesh__subdivisions=2, mesh__axes=[1.0, 1.0, 1.5])
+    assert m["pole_ratio"] == pytest.approx(1.0, abs=0.02)
+    assert (3 * m["volume"] / (4 * np.pi)) ** (1 / 3) == pytest.approx(1.0, abs=0.02)
+
+
+def test_overrides_and_round_trip(tmp_path):
+    p = presets.load("paper", ["run.steps=7", "forces.sigma=0.02", "render.shading=flat", "mesh.level=2"])
+    assert (p.run.steps, p.forces.sigma, p.render.shading, p.mesh.level) == (7, 0.02, "flat", 2)
+    path = tmp_path / "again.toml"
+    path.write_text(presets.dumps(p))
+    again = presets.load(path)
+    assert again.to_dict() == p.to_dict()
+
+
+@pytest.mark.parametrize("overrides,words", [
+    (["forces.sigmma=0.1"], "did you mean 'sigma'"),
+    (["forces.sigma=2.0"], r"\[forces\] sigma: expected a number in"),
+    (["run.steps=ten"], r"\[run\] steps: expected an integer"),
+    (["run.steps=1.5"], r"\[run\] steps"),
+    (["render.shading=toon"], "one of 'flat', 'gouraud', 'phong'"),
+    (["run.box=[1, 2]"], "list of 3"),
+    (["mesh.rings=4"], "does not apply to kind 'octasphere'"),
+    (["output.video=1"], "true or false"),
+    (["forces.mu=nan"], "finite"),
+    (["steps=3"], "section.key=value"),
+])
+def test_bad_values_name_file_key_and_expectation(overrides, words):
+    with pytest.raises(BadInput, match=words) as info:
+        presets.load("paper", overrides)
+    assert "\n" not in str(info.value)
