@@ -3,6 +3,7 @@
     python benchmarks/bench_render.py [--repeat 30] [--shading phong] [--ssaa 1]
 """
 import argparse
+import os
 import statistics
 import time
 
@@ -34,7 +35,8 @@ def main():
     args = ap.parse_args()
     init("cpu")
 
-    print(f"arch=cpu threads={threads()} shading={args.shading} ssaa={args.ssaa} wireframe={args.wireframe}")
+    print(f"arch=cpu threads={threads()} shading={args.shading} ssaa={args.ssaa} wireframe={args.wireframe} "
+          f"load={os.getloadavg()[0]:.2f}")
     print(f"{'triangles':>10} {'size':>10} {'ms/frame':>9}")
     image = None
     for subdiv in (3, 6):

@@ -24,9 +24,9 @@ def test_presets_are_shipped():
 
 @pytest.mark.parametrize("name", SHIPPED)
 def test_every_shipped_preset_loads_and_steps(name):
+    if "report" in presets.read_toml(presets.resolve_path(name)):
+        pytest.skip("a report preset: tests/test_report.py runs it")
     preset = presets.load(name)
-    if preset.name.startswith("compare"):
-        pytest.skip("a report preset")
     sim = runner.build_simulation(preset)
     sim.step(2)
     assert np.isfinite(sim.vertices).all()

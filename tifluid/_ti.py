@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import sys
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
@@ -34,8 +33,9 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
                   default_fp=ti.f32, log_level=ti.WARN)
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
-    # ti.init prints "[Taichi] Starting on arch=..." to stdout; stdout is for data.
-    with contextlib.redirect_stdout(sys.stderr):
+    # ti.init prints "[Taichi] Starting on arch=..." to stdout, which is for data; the arch
+    # it starts on is returned (and recorded in run.json) instead.
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         ti.init(**kwargs)
     _state.update(want=want, arch=ti.lang.impl.current_cfg().arch.name)
     return _state["arch"]

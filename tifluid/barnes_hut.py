@@ -42,8 +42,6 @@ from tifluid._ti import ti
 MORTON_BITS = 21          # bits per axis: 3 * 21 = 63-bit keys
 DIRECT_MAX = 8            # an accepted cell of at most this many points is summed directly instead
 DEFAULT_THETA = 0.5
-ALPHA = 0.0
-THMAX = 0.9
 DEFAULT_LEAF_SIZE = 16
 
 
@@ -135,8 +133,7 @@ def _sym3(s):
 
 @ti.kernel
 def _moments(spos: ti.template(), start: ti.template(), end: ti.template(), com: ti.template(),
-             bmax2: ti.template(), mass: ti.template(), quad: ti.template(), octu: ti.template(),
-             ropen2: ti.template(), n_nodes: ti.i32, theta: ti.f64, alpha: ti.f64, thmax: ti.f64, n: ti.f64, L: ti.f64):
+             bmax2: ti.template(), quad: ti.template(), octu: ti.template(), n_nodes: ti.i32):
     for k in range(n_nodes):
         a, b = start[k], end[k]
         # centre of mass as an offset from the first point: small numbers, no cancellation in f32
@@ -153,11 +150,7 @@ def _moments(spos: ti.template(), start: ti.template(), end: ti.template(), com:
             r2max = ti.max(r2max, s.dot(s))
             q += _sym2(s)
             o += _sym3(s)
-        com[k], bmax2[k], mass[k], quad[k], octu[k] = c, r2max, ti.cast(b - a, spos.dtype), q, o
-        bb = ti.sqrt(ti.cast(r2max, ti.f64))
-        ro = bb / theta * ti.pow((b - a) / n * L / ti.max(bb, 1e-30), alpha)
-        ro = ti.max(ro, bb / thmax)
-        ropen2[k] = ti.cast(ro * ro, spos.dtype)
+        com[k], bmax2[k], quad[k], octu[k] = c, r2max, q, o
 
 
 @ti.func
@@ -170,7 +163,7 @@ def _far_field(r, m, q, o):
                     q[3] * x + q[1] * y + q[5] * z,
                     q[4] * x + q[5] * y + q[2] * z])
     f_quad = -u * u * (2.0 * qr + (q[0] + q[1] + q[2]) * r) + 4.0 * u * u * u * qr.dot(r) * r
-    # octupole: t_a = O_acc, w = O:rr, s3 = O:rrr  (o = xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz)
+    # octupole: t_a = O_acc, w = O:rr, O:rrr = w.r  (o = xxx yyy zzz xxy xxz xyy yyz xzz yzz xyz)
     t = ti.Vector([o[0] + o[5] + o[7], o[3] + o[1] + o[8], o[4] + o[6] + o[2]])
     w = ti.Vector([o[0] * x * x + o[5] * y * y + o[7] * z * z + 2.0 * (o[3] * x * y + o[4] * x * z + o[9] * y * z),
                    o[3] * x * x + o[1] * y * y + o[8] * z * z + 2.0 * (o[5] * x * y + o[9] * x * z + o[6] * y * z),
@@ -192,8 +185,8 @@ def _near_field(spos: ti.template(), p, a, b):
 
 @ti.kernel
 def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), end: ti.template(),
-              skip: ti.template(), com: ti.template(), bmax2: ti.template(), mass: ti.template(),
-              quad: ti.template(), octu: ti.template(), out: ti.template(), ropen2: ti.template(),
+              skip: ti.template(), com: ti.template(), bmax2: ti.template(), quad: ti.template(),
+              octu: ti.template(), out: ti.template(),
               n: ti.i32, n_nodes: ti.i32, theta2: ti.f64, kg2: ti.f64):
     t2 = ti.cast(theta2, spos.dtype)
     for k in range(n):  # sorted order: neighbouring threads walk similar paths
@@ -202,16 +195,17 @@ def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), en
         node = 0
         while node < n_nodes:
             r = p - com[node]
-            r2 = r.dot(r)
-            leaf = skip[node] == node + 1
-            if r2 > ropen2[node] and (not leaf or end[node] - start[node] > DIRECT_MAX):
-                f += _far_field(r, mass[node], quad[node], octu[node])
+            count = end[node] - start[node]
+            leaf = skip[node] == node + 1            # pre-order: a leaf's subtree is itself
+            far = r.dot(r) * t2 > bmax2[node]        # the cell's radius b subtends < theta
+            if far and not (leaf and count <= DIRECT_MAX):
+                f += _far_field(r, ti.cast(count, spos.dtype), quad[node], octu[node])
                 node = skip[node]
             elif leaf:
                 f += _near_field(spos, p, start[node], end[node])
                 node = skip[node]
             else:
-                node += 1
+                node += 1                            # open the cell: its first child is next
         out[perm[k]] = ti.cast(kg2, spos.dtype) * f
 
 
@@ -239,7 +233,7 @@ class BarnesHutRepulsion:
         self._nodes_tree = None
         self.capacity = 0
         self.n_nodes = 0
-        self._alloc_nodes(max(64, self.n // 2))
+        self._alloc_nodes(max(64, self.n // 4))  # a shell with leaves of 16 needs ~n/6
 
     def _alloc_nodes(self, capacity: int) -> None:
         """(Re)allocate the per-node fields; a tree that outgrows them gets 1.5x what it needs."""
@@ -249,8 +243,8 @@ class BarnesHutRepulsion:
         dt = self.dtype
         self.start, self.end, self.skip = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
         self.com, self.quad, self.octu = ti.Vector.field(3, dt), ti.Vector.field(6, dt), ti.Vector.field(10, dt)
-        self.bmax2, self.mass, self.ropen2 = ti.field(dt), ti.field(dt), ti.field(dt)
-        for f in (self.ropen2, self.start, self.end, self.skip, self.com, self.bmax2, self.mass, self.quad, self.octu):
+        self.bmax2 = ti.field(dt)
+        for f in (self.start, self.end, self.skip, self.com, self.bmax2, self.quad, self.octu):
             fb.dense(ti.i, capacity).place(f)
         self._nodes_tree = fb.finalize()
         self.capacity = capacity
@@ -268,15 +262,13 @@ class BarnesHutRepulsion:
         self.perm.from_numpy(order.astype(np.int32))
         for field, a in ((self.start, start), (self.end, end), (self.skip, skip)):
             field.from_numpy(np.pad(a, (0, self.capacity - self.n_nodes)))
-        L = float((p.max(0) - p.min(0)).max())
-        _moments(self.spos, self.start, self.end, self.com, self.bmax2, self.mass, self.quad, self.octu,
-                 self.ropen2, self.n_nodes, max(self.theta, 1e-30), ALPHA, THMAX, self.n, L)
+        _moments(self.spos, self.start, self.end, self.com, self.bmax2, self.quad, self.octu, self.n_nodes)
 
     def compute(self, pos, out, kg2: float) -> None:
         """out[i] = R_i for positions pos (both ti.Vector.field(3, dtype, shape=(n,)))."""
         self.build(pos)
-        _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.mass,
-                  self.quad, self.octu, out, self.ropen2, self.n, self.n_nodes, self.theta ** 2, kg2)
+        _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.quad,
+                  self.octu, out, self.n, self.n_nodes, self.theta ** 2, kg2)
 
     def close(self) -> None:
         for tree in (self._points_tree, self._nodes_tree):

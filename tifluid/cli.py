@@ -42,11 +42,18 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="the PNG to write")
     p.add_argument("--preset", help="take [render] settings from this preset")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="render.KEY=VALUE")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong"))
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong", "glass"))
     p.add_argument("--wireframe", action="store_true")
     p.add_argument("--width", type=int)
     p.add_argument("--height", type=int)
     p.add_argument("--ssaa", type=int, choices=(1, 2, 4))
+
+    p = sub.add_parser("report", help="run presets side by side; write report.html, report.md, report.json")
+    p.add_argument("presets", nargs="*", help="presets or report presets (default: compare-topology)")
+    p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder (default out/report)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key in every member, e.g. --set run.steps=100")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
     sub.add_parser("presets", help="list the shipped presets")
     return parser
@@ -82,10 +89,16 @@ def cmd_render(args) -> int:
     vertices, faces = meshes.load(args.mesh)
     r = preset.render
     image = render.render(vertices, faces, camera=runner.camera_for(preset, vertices), width=r.width,
-                          height=r.height, shading=r.shading, wireframe=r.wireframe, ssaa=r.ssaa,
-                          background=tuple(r.background), colour=tuple(r.colour))
+                          height=r.height, ssaa=r.ssaa, **runner.render_style(preset))
     render.write_png(args.out, image)
     print(args.out)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from . import report
+
+    print(report.make_report(args.presets, args.out, args.overrides, progress=not args.quiet))
     return 0
 
 
@@ -93,16 +106,13 @@ def cmd_presets(args) -> int:
     from . import presets
 
     for path in presets.shipped():
-        try:
-            p = presets.load(path)
-            line = p.description.splitlines()[0] if p.description else ""
-        except BadInput as exc:
-            line = f"(invalid: {exc})"
-        print(f"{path.stem:<20} {line}")
+        data = presets.read_toml(path)
+        kind = "report" if "report" in data else "run"
+        print(f"{path.stem:<18} {kind:<7} {str(data.get('description', '')).splitlines()[0]}")
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "presets": cmd_presets}
+COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "presets": cmd_presets}
 
 
 def main(argv=None) -> int:

@@ -34,6 +34,19 @@ def write_png(path, image) -> None:
     write_bytes(path, encode_png(image))
 
 
+def read_png(path) -> np.ndarray:
+    """An (H, W, 3) uint8 image back from a PNG (what `write_png` wrote)."""
+    import imageio.v3 as iio
+
+    try:
+        image = iio.imread(path)
+    except (OSError, ValueError) as e:
+        raise BadInput(f"{path}: cannot read a PNG ({e})") from None
+    if image.ndim == 2:
+        image = np.repeat(image[:, :, None], 3, axis=2)
+    return np.ascontiguousarray(image[:, :, :3], dtype=np.uint8)
+
+
 def _check_image(image) -> np.ndarray:
     a = np.asarray(image)
     if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] == 0 or a.shape[1] == 0:
@@ -52,39 +65,44 @@ def _even(image: np.ndarray) -> np.ndarray:
 
 
 class _Video:
-    """One ffmpeg output written to a temporary name and renamed into place by `finish`."""
+    """One ffmpeg encoder, written to a temporary name and renamed into place by `finish`.
 
-    def __init__(self, path: Path, fps: float, gif: bool):
-        import imageio
+    imageio-ffmpeg's `write_frames` directly (what `imageio.get_writer` wraps), because the
+    imageio FFMPEG plugin refuses to write .gif.
+    """
+
+    def __init__(self, path: Path, size: tuple, fps: float):
+        import imageio_ffmpeg
 
         self._rename = atomic_path(path)
         tmp = self._rename.__enter__()
-        if gif:
-            # One pass: build a palette from all frames, then map them onto it.
-            params = dict(codec="gif", pixelformat="pal8",
-                          output_params=["-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse",
-                                         "-loop", "0"])
+        if path.suffix == ".gif":
+            # One pass: build a palette from all the frames, then map them onto it.
+            params = dict(codec="gif", pix_fmt_out="pal8", quality=None, output_params=[
+                "-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse", "-loop", "0"])
         else:
-            params = dict(codec="libx264", pixelformat="yuv420p", quality=8)
+            params = dict(codec="libx264", pix_fmt_out="yuv420p", quality=8)
         try:
-            self._writer = imageio.get_writer(tmp, format="FFMPEG", mode="I", fps=fps, macro_block_size=1,
-                                              ffmpeg_log_level="error", **params)
+            # macro_block_size=1: never rescale (300x300 stays 300x300).
+            self._writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=fps, macro_block_size=1,
+                                                       ffmpeg_log_level="error", **params)
+            self._writer.send(None)        # start ffmpeg
         except BaseException as e:
             self._rename.__exit__(type(e), e, e.__traceback__)
             raise
 
     def append(self, image: np.ndarray):
-        self._writer.append_data(image)
+        self._writer.send(np.ascontiguousarray(image))
 
     def finish(self, error: BaseException | None = None):
         try:
-            self._writer.close()
+            self._writer.close()           # flushes and waits for ffmpeg
         except BaseException as e:
             error = error or e
         if error is None:
             self._rename.__exit__(None, None, None)
         else:
-            self._rename.__exit__(type(error), error, error.__traceback__)   # drop the temporary file
+            self._rename.__exit__(type(error), error, error.__traceback__)   # drops the temporary file
             raise error
 
 
@@ -119,8 +137,11 @@ class FrameWriter:
 
     # -- producer side --------------------------------------------------------------------------
 
-    def add(self, step: int, image) -> None:
-        """Queue one frame (copied, so the caller may reuse its array); blocks only while the queues are full."""
+    def add(self, step: int, image, png: bool = True) -> None:
+        """Queue one frame (copied, so the caller may reuse its array); blocks only while the queues are full.
+
+        `png=False` feeds only the videos: a resumed run re-encodes frames already on disk.
+        """
         if self._closed:
             raise BadInput("FrameWriter: add() after close()")
         self._raise_errors()
@@ -130,7 +151,7 @@ class FrameWriter:
         elif image.shape != self._shape:
             raise BadInput(f"image: expected shape {self._shape} like the first frame, got {image.shape}")
         image = image.copy()
-        if self.frames:
+        if self.frames and png:
             self._png_slots.acquire()
             future = self._pool.submit(write_png, frame_path(self.out_dir, step), image)
             future.add_done_callback(self._png_done)
@@ -161,12 +182,12 @@ class FrameWriter:
             if failed is not None:
                 continue                      # keep draining so the producer never blocks
             try:
-                if not outputs:
-                    if self.video:
-                        outputs.append(_Video(self.out_dir / "video.mp4", self.fps, gif=False))
-                    if self.gif:
-                        outputs.append(_Video(self.out_dir / "video.gif", self.fps, gif=True))
                 frame = _even(image)
+                if not outputs:
+                    size = (frame.shape[1], frame.shape[0])
+                    names = ["video.mp4"] * self.video + ["video.gif"] * self.gif
+                    for name in names:
+                        outputs.append(_Video(self.out_dir / name, size, self.fps))
                 for out in outputs:
                     out.append(frame)
             except BaseException as e:

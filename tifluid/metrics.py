@@ -33,7 +33,7 @@ def surface_area(vertices, faces) -> float:
     return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2)
 
 
-def shape_metrics(vertices, faces, previous=None) -> dict:
+def shape_metrics(vertices, faces, previous=None, edges=None) -> dict:
     """Every metric of FIELDS as a plain float (inverted_faces an int).
 
     - sphericity π^(1/3)(6V)^(2/3)/A: 1 for a sphere, less for anything else;
@@ -43,13 +43,16 @@ def shape_metrics(vertices, faces, previous=None) -> dict:
     - edge_cv std/mean of edge lengths;
     - inverted_faces faces whose normal points toward the centroid;
     - max_displacement the largest vertex move since `previous` (0 without it).
+
+    `edges` (meshes.edges(faces)) may be passed to save recomputing it every step.
     """
     v = np.asarray(vertices, np.float64)
     volume, centroid, S = solid_moments(v, faces)
     area = surface_area(v, faces)
     eig = np.linalg.eigvalsh(S)
     r = np.linalg.norm(v - centroid, axis=1)
-    lengths = meshes.edge_lengths(v, faces)
+    e = meshes.edges(faces) if edges is None else edges
+    lengths = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
     tri = v[faces]
     normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
     outward = np.einsum("ij,ij->i", normals, tri.mean(axis=1) - centroid)

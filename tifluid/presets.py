@@ -37,8 +37,8 @@ def spec(default, *, range=None, choices=None, auto=False, doc=""):
 @dataclass
 class Mesh:
     kind: str = spec("octasphere", choices=tuple(MESH_KINDS), doc="which surface to start from")
-    level: int = spec(3, range=(0, 7), doc="octasphere subdivisions (3 = the paper's 258 vertices)")
-    subdivisions: int = spec(3, range=(0, 8), doc="icosphere / box / ellipsoid subdivisions")
+    level: int = spec(3, range=(0, 12), doc="octasphere subdivisions (3 = the paper's 258 vertices)")
+    subdivisions: int = spec(3, range=(0, 12), doc="icosphere / box / ellipsoid subdivisions")
     rings: int = spec(16, range=(1, 1000), doc="uv_sphere vertex rings between the poles")
     segments: int = spec(16, range=(3, 1000), doc="uv_sphere vertices per ring")
     axes: list = spec([1.0, 1.0, 2.0], range=(1e-3, 1e3), doc="ellipsoid semi-axes")
@@ -77,7 +77,7 @@ class Run:
 class Render:
     width: int = spec(300, range=(8, 8192))
     height: int = spec(300, range=(8, 8192))
-    shading: str = spec("phong", choices=("flat", "gouraud", "phong"))
+    shading: str = spec("phong", choices=("flat", "gouraud", "phong", "glass"))
     wireframe: bool = spec(False)
     ssaa: int = spec(1, choices=(1, 2, 4))
     background: list = spec([0.06, 0.07, 0.10], range=(0.0, 1.0))
@@ -86,6 +86,12 @@ class Render:
     elevation: float = spec(20.0, range=(-90.0, 90.0))
     fov: float = spec(30.0, range=(1.0, 170.0))
     distance: float | None = spec(None, range=(1e-6, 1e9), auto=True, doc="camera distance (auto: frame the droplet)")
+    # glass shading only: a ray-traced clear drop in front of a backdrop
+    ior: float = spec(1.33, range=(1.0, 3.0), doc="index of refraction (water 1.33)")
+    tint: list = spec([1.0, 1.0, 1.0], range=(0.0, 1.0), doc="colour left after one radius of fluid (Beer-Lambert)")
+    bounces: int = spec(6, range=(1, 32), doc="most reflection/refraction events per ray")
+    backdrop: str = spec("checker", choices=("checker", "sky", "image"), doc="what the drop refracts")
+    environment: str = spec("", doc="backdrop image file for backdrop = 'image', relative to the preset")
 
 
 @dataclass
@@ -190,6 +196,8 @@ def _section(cls, data: dict, where: str):
 
 
 def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") -> Preset:
+    if "report" in data:
+        raise BadInput(f"{source}: is a report preset; run it with `tifluid report {source}`")
     top = {"name", "description", *SECTIONS}
     for key, value in data.items():
         if key not in top:

@@ -8,7 +8,8 @@ The pipeline, one kernel per stage (like tinyrenderer):
    functions (top-left rule) and keep the nearest triangle with one `atomic_min` on a packed
    (depth, triangle id) word: a visibility buffer.
 3. `shade`: per pixel, read the triangle id back, recompute barycentrics, light, draw the
-   wireframe, box-filter the ssaa samples, gamma-correct through a lookup table and pack RGB.
+   wireframe, box-filter the ssaa samples, gamma-correct through a lookup table and write the
+   bytes straight into the numpy image.
 
 Colours given by the caller (mesh colour, background) are display (sRGB) values in 0..1;
 lighting and the ssaa average happen in linear light.
@@ -34,7 +35,7 @@ LINE = (0.04, 0.06, 0.10)                       # wireframe colour
 # Lighting constants (linear light).
 AMBIENT = 0.16
 SPECULAR = 0.55
-SHININESS = 48.0
+SHININESS = 32                # an integer exponent compiles to a few multiplies, not powf
 LINE_ALPHA = 0.9
 
 SUB = 8                       # sub-pixel bits of the fixed-point screen coordinates
@@ -43,6 +44,11 @@ HALF = ONE // 2
 GUARD = float(1 << 21)        # |screen coord| limit in pixels, so i64 edge functions never overflow
 EMPTY = 0xFFFFFFFFFFFFFFFF    # visibility word of a pixel no triangle covers
 LUT_SIZE = 4096
+
+# Per-frame constants live in one small f32 field ("uniforms"), uploaded by `vertex_stage`:
+# a kernel's matrix and vector arguments cost far more to pass than the kernels take to run.
+U_MVP, U_LIGHT, U_HALF, U_ALBEDO, U_BG_TOP, U_BG_BOTTOM, U_LINE = 0, 16, 19, 22, 25, 28, 31
+N_UNIFORMS = 34
 
 vec2i = ti.types.vector(2, ti.i64)
 
@@ -53,8 +59,12 @@ vec2i = ti.types.vector(2, ti.i64)
 
 def _unit(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
-    n = np.linalg.norm(v)
+    n = math.sqrt(v @ v)
     return v / n if n > 0 else v
+
+
+def _cross(a, b) -> np.ndarray:
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
 @dataclass
@@ -79,34 +89,29 @@ class Camera:
         radius = max(float(np.linalg.norm(v - centre, axis=1).max()), 1e-9)
         return cls(tuple(centre.tolist()), azimuth, elevation, _fit_distance(radius, fov, margin, aspect), fov)
 
-    def _basis(self):
-        """(e1, e2, up): a right-handed frame where azimuth 0 looks from +e1."""
-        up = _unit(self.up)
-        ref = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
-        e1 = _unit(ref - up * (ref @ up))
-        return e1, np.cross(up, e1), up
-
     def _distance(self) -> float:
         return 4.0 if self.distance is None else float(self.distance)
 
-    def eye(self) -> np.ndarray:
-        e1, e2, up = self._basis()
+    def _look(self):
+        """(eye, right, up, forward): the eye and the image axes in world coordinates."""
+        up = _unit(self.up)
+        ref = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
+        e1 = _unit(ref - up * (ref @ up))            # azimuth 0 looks from +e1 ...
+        e2 = _cross(up, e1)                          # ... azimuth 90 from +e2
         az, el = math.radians(self.azimuth), math.radians(self.elevation)
-        towards_eye = math.cos(el) * (math.cos(az) * e1 + math.sin(az) * e2) + math.sin(el) * up
-        return np.asarray(self.target, dtype=np.float64) + self._distance() * towards_eye
+        level = math.cos(az) * e1 + math.sin(az) * e2            # horizontal, towards the eye
+        towards_eye = math.cos(el) * level + math.sin(el) * up
+        eye = np.asarray(self.target, dtype=np.float64) + self._distance() * towards_eye
+        right = -math.sin(az) * e1 + math.cos(az) * e2           # horizontal: no flip at the poles
+        image_up = math.cos(el) * up - math.sin(el) * level      # right x forward
+        return eye, right, image_up, -towards_eye
 
-    def axes(self):
-        """(right, true up, forward) of the image, in world coordinates."""
-        e1, e2, _ = self._basis()
-        az = math.radians(self.azimuth)
-        forward = _unit(np.asarray(self.target, dtype=np.float64) - self.eye())
-        right = -math.sin(az) * e1 + math.cos(az) * e2     # horizontal, so no degeneracy at the poles
-        return right, np.cross(right, forward), forward
+    def eye(self) -> np.ndarray:
+        return self._look()[0]
 
     def view_matrix(self) -> np.ndarray:
         """World to camera (OpenGL convention: the camera looks down its -z)."""
-        r, u, f = self.axes()
-        eye = self.eye()
+        eye, r, u, f = self._look()
         m = np.eye(4)
         m[0, :3], m[1, :3], m[2, :3] = r, u, -f
         m[:3, 3] = -m[:3, :3] @ eye
@@ -184,19 +189,35 @@ def depth_key(inv_w, tri):
 
 
 @ti.func
-def lit(albedo, n, to_eye, light):
-    """Ambient + Lambert + Blinn-Phong highlight from one white directional light."""
+def lit(albedo, n, light, half):
+    """Ambient + Lambert + Blinn-Phong highlight from one white directional light.
+    `half` is Blinn's half vector between the light and the view direction."""
     diffuse = ti.max(n.dot(light), 0.0)
     spec = 0.0
     if diffuse > 0:
-        h = (light + to_eye).normalized()
-        spec = ti.max(n.dot(h), 0.0) ** SHININESS
+        spec = ti.max(n.dot(half), 0.0) ** SHININESS
     return albedo * (AMBIENT + (1.0 - AMBIENT) * diffuse) + SPECULAR * spec
 
 
 @ti.func
 def unit(v):
-    return v / ti.max(v.norm(), 1e-30)
+    return v * ti.rsqrt(ti.max(v.dot(v), 1e-30))
+
+
+@ti.func
+def vec3_at(u: ti.template(), k: ti.template()):
+    return ti.math.vec3(u[k], u[k + 1], u[k + 2])
+
+
+@ti.func
+def transform(u: ti.template(), p):
+    """Clip coordinates: the model-view-projection matrix (row-major in u) times (p, 1)."""
+    q = ti.math.vec4(p, 1.0)
+    clip = ti.math.vec4(0.0)
+    for r in ti.static(range(4)):
+        clip[r] = ti.math.vec4(u[U_MVP + 4 * r], u[U_MVP + 4 * r + 1], u[U_MVP + 4 * r + 2],
+                               u[U_MVP + 4 * r + 3]).dot(q)
+    return clip
 
 
 FLAT, GOURAUD, PHONG = 0, 1, 2
@@ -219,39 +240,46 @@ class _Buffers:
         fb.dense(ti.i, max_vertices).place(self.pos, self.normal, self.vcol, self.scr, self.inv_w)
         self.tri = ti.Vector.field(3, ti.i32)
         fb.dense(ti.i, max_triangles).place(self.tri)
-        self.vbuf = ti.field(ti.u64)
+        self.vbuf = ti.field(ti.u64)                 # visibility buffer, one word per ssaa sample
         fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.vbuf)
+        self.u = ti.field(ti.f32)
+        fb.dense(ti.i, N_UNIFORMS).place(self.u)
         self.lut = ti.field(ti.i32)
         fb.dense(ti.i, LUT_SIZE).place(self.lut)
         self.tree = fb.finalize()
         self.lut.from_numpy(_gamma_lut())
 
     @ti.kernel
-    def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.math.vec3, ndim=1),
-                     faces: ti.types.ndarray(dtype=ti.math.ivec3, ndim=1),
-                     mvp: ti.math.mat4, eye: ti.math.vec3, light: ti.math.vec3, albedo: ti.math.vec3,
-                     gouraud: ti.i32):
-        sw = ti.cast(self.width * self.ssaa, ti.f32)
-        sh = ti.cast(self.height * self.ssaa, ti.f32)
-        for v in range(verts.shape[0]):
-            self.pos[v] = verts[v]
+    def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
+                     faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), gouraud: ti.i32):
+        """`verts` (N, 3) and `faces` (F, 3) come flattened: 1-D indexing is much cheaper in Taichi."""
+        n_verts = verts.shape[0] // 3
+        n_faces = faces.shape[0] // 3
+        for k in range(N_UNIFORMS):
+            self.u[k] = uniforms[k]
+        for v in range(n_verts):
+            self.pos[v] = ti.math.vec3(verts[3 * v], verts[3 * v + 1], verts[3 * v + 2])
             self.normal[v] = ti.math.vec3(0.0)
-        for f in range(faces.shape[0]):
-            self.tri[f] = faces[f]
+        for f in range(n_faces):
+            self.tri[f] = ti.math.ivec3(faces[3 * f], faces[3 * f + 1], faces[3 * f + 2])
         # Serial, so the float sums run in one fixed order: same mesh, same bytes, every time.
+        # (Also faster than parallel float atomics fighting over shared vertices.)
         ti.loop_config(serialize=True)
-        for f in range(faces.shape[0]):
+        for f in range(n_faces):
             i, j, k = self.tri[f]
             # |cross| is twice the area: summing raw cross products weights faces by area.
             n = (self.pos[j] - self.pos[i]).cross(self.pos[k] - self.pos[i])
             self.normal[i] += n
             self.normal[j] += n
             self.normal[k] += n
-        for v in range(verts.shape[0]):
+        sw = ti.cast(self.width * self.ssaa, ti.f32)
+        sh = ti.cast(self.height * self.ssaa, ti.f32)
+        for v in range(n_verts):
             n = unit(self.normal[v])
             self.normal[v] = n
             p = self.pos[v]
-            clip = mvp @ ti.math.vec4(p, 1.0)
+            clip = transform(self.u, p)
             inv_w = 0.0
             sx = 0.0
             sy = 0.0
@@ -264,7 +292,8 @@ class _Buffers:
             self.inv_w[v] = inv_w
             self.scr[v] = vec2i(ti.round(sx * ONE, ti.i64), ti.round(sy * ONE, ti.i64))
             if gouraud:
-                self.vcol[v] = lit(albedo, n, unit(eye - p), light)
+                self.vcol[v] = lit(vec3_at(self.u, U_ALBEDO), n, vec3_at(self.u, U_LIGHT),
+                                   vec3_at(self.u, U_HALF))
         for y, x in self.vbuf:
             self.vbuf[y, x] = ti.u64(EMPTY)
 
@@ -290,11 +319,11 @@ class _Buffers:
                 inv_area = 1.0 / ti.f32(area)
                 for y in range(y0, y1 + 1):
                     p = vec2i(ti.i64(x0) * ONE + HALF, ti.i64(y) * ONE + HALF)
-                    w0 = edge(b, c, p)
-                    w1 = edge(c, a, p)
-                    w2 = edge(a, b, p)
+                    w0 = edge(b, c, p) + bias0
+                    w1 = edge(c, a, p) + bias1
+                    w2 = edge(a, b, p) + bias2
                     for x in range(x0, x1 + 1):
-                        if w0 + bias0 >= 0 and w1 + bias1 >= 0 and w2 + bias2 >= 0:
+                        if w0 >= 0 and w1 >= 0 and w2 >= 0:
                             # 1/w is affine in screen space, so plain barycentrics interpolate it.
                             inv_w = (ti.f32(w0) * iw[0] + ti.f32(w1) * iw[1] + ti.f32(w2) * iw[2]) * inv_area
                             ti.atomic_min(self.vbuf[y, x], depth_key(inv_w, f))
@@ -304,57 +333,56 @@ class _Buffers:
                         w2 += (b[1] - a[1]) * ONE
 
     @ti.func
-    def sample(self, px, py, mode, wire, eye, light, albedo, bg_top, bg_bottom, line):
+    def sample(self, px, py, mode, wire):
         """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer."""
-        s = self.ssaa
-        colour = ti.math.mix(bg_top, bg_bottom, (py + 0.5) / (self.height * s))
+        s = ti.static(self.ssaa)
+        colour = ti.math.vec3(0.0)
         key = self.vbuf[py, px]
-        if key != ti.u64(EMPTY):
+        if key == ti.u64(EMPTY):
+            colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
+                                 (py + 0.5) * (1.0 / (self.height * s)))
+        else:
             f = ti.i32(key & ti.u64(0xFFFFFFFF))
             i, j, k = self.tri[f]
-            a = ti.cast(self.scr[i], ti.f32) / ONE
-            b = ti.cast(self.scr[j], ti.f32) / ONE
-            c = ti.cast(self.scr[k], ti.f32) / ONE
+            a = ti.cast(self.scr[i], ti.f32) * (1.0 / ONE)
+            b = ti.cast(self.scr[j], ti.f32) * (1.0 / ONE)
+            c = ti.cast(self.scr[k], ti.f32) * (1.0 / ONE)
             p = ti.math.vec2(px + 0.5, py + 0.5)
             e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
-            lam = e / edge(a, b, c)                              # screen-space barycentrics
-            mu = lam * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
-            mu /= mu.sum()                                       # perspective-correct barycentrics
-            if mode == FLAT:
-                pi, pj, pk = self.pos[i], self.pos[j], self.pos[k]
-                n = unit((pj - pi).cross(pk - pi))
-                colour = lit(albedo, n, unit(eye - (pi + pj + pk) / 3.0), light)
-            elif mode == GOURAUD:
+            # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
+            mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
+            mu *= 1.0 / mu.sum()
+            if mode == GOURAUD:
                 colour = mu[0] * self.vcol[i] + mu[1] * self.vcol[j] + mu[2] * self.vcol[k]
             else:
-                n = unit(mu[0] * self.normal[i] + mu[1] * self.normal[j] + mu[2] * self.normal[k])
-                world = mu[0] * self.pos[i] + mu[1] * self.pos[j] + mu[2] * self.pos[k]
-                colour = lit(albedo, n, unit(eye - world), light)
+                n = mu[0] * self.normal[i] + mu[1] * self.normal[j] + mu[2] * self.normal[k]
+                if mode == FLAT:   # the face normal: the same for every pixel of the triangle
+                    n = (self.pos[j] - self.pos[i]).cross(self.pos[k] - self.pos[i])
+                colour = lit(vec3_at(self.u, U_ALBEDO), unit(n), vec3_at(self.u, U_LIGHT),
+                             vec3_at(self.u, U_HALF))
             if wire:
                 # Distance (in output pixels) to the nearest edge: |edge function| / edge length.
                 d = ti.min(ti.abs(e[0]) / (c - b).norm(), ti.abs(e[1]) / (a - c).norm(),
-                           ti.abs(e[2]) / (b - a).norm()) / s
+                           ti.abs(e[2]) / (b - a).norm()) * (1.0 / s)
                 # Each side of a shared edge paints a 1 px ramp: a ~1 px line in all.
-                colour = ti.math.mix(colour, line, LINE_ALPHA * ti.math.clamp(1.0 - d, 0.0, 1.0))
+                alpha = LINE_ALPHA * ti.math.clamp(1.0 - d, 0.0, 1.0)
+                colour = ti.math.mix(colour, vec3_at(self.u, U_LINE), alpha)
         return colour
 
     @ti.kernel
-    def shade(self, out: ti.types.ndarray(dtype=ti.u32, ndim=2), mode: ti.i32, wire: ti.i32,
-              eye: ti.math.vec3, light: ti.math.vec3, albedo: ti.math.vec3,
-              bg_top: ti.math.vec3, bg_bottom: ti.math.vec3, line: ti.math.vec3):
-        s = self.ssaa
-        # Rows in parallel, pixels of a row in order (cache friendly, cheap to schedule).
+    def shade(self, out: ti.types.ndarray(dtype=ti.u8, ndim=1), mode: ti.i32, wire: ti.i32):
+        """`out`: the (H, W, 3) image, flattened (1-D indexing is much cheaper in Taichi)."""
+        s = ti.static(self.ssaa)
+        # Rows in parallel, the pixels of a row in order.
         for y in range(self.height):
             for x in range(self.width):
                 c = ti.math.vec3(0.0)
                 for sy, sx in ti.ndrange(s, s):
-                    c += self.sample(x * s + sx, y * s + sy, mode, wire, eye, light, albedo,
-                                     bg_top, bg_bottom, line)
-                rgb = ti.math.clamp(c / (s * s), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
-                r = self.lut[ti.i32(rgb[0])]
-                g = self.lut[ti.i32(rgb[1])]
-                bl = self.lut[ti.i32(rgb[2])]
-                out[y, x] = ti.u32(r | (g << 8) | (bl << 16))
+                    c += self.sample(x * s + sx, y * s + sy, mode, wire)
+                # Box filter in linear light, then gamma through the table.
+                q = ti.math.clamp(c * (1.0 / (s * s)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
+                for ch in ti.static(range(3)):
+                    out[(y * self.width + x) * 3 + ch] = ti.u8(self.lut[ti.i32(q[ch])])
 
     def destroy(self):
         self.tree.destroy()
@@ -369,7 +397,10 @@ def _gamma_lut() -> np.ndarray:
 
 def _to_linear(c) -> np.ndarray:
     c = np.asarray(c, dtype=np.float64)
-    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4).astype(np.float32)
+    return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+
+
+_LINE_LINEAR = _to_linear(LINE)
 
 
 # --------------------------------------------------------------------------------------------
@@ -436,14 +467,15 @@ class Renderer:
         self._buf = _Buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def _reserve(self, n_vertices, n_faces):
+        """Make room for a mesh: a new, 1.5x bigger set of buffers (and kernels) when it does not fit."""
         b = self._buf
         if n_vertices <= b.max_vertices and n_faces <= b.max_triangles:
             return
-        grow = lambda need, have: have if need <= have else max(need, have * 3 // 2)  # noqa: E731
-        new = (grow(n_vertices, b.max_vertices), grow(n_faces, b.max_triangles))
+        max_vertices = max(n_vertices, b.max_vertices * 3 // 2)
+        max_triangles = max(n_faces, b.max_triangles * 3 // 2)
         b.destroy()
         self._buf = None
-        self._buf = _Buffers(self.width, self.height, self.ssaa, *new)
+        self._buf = _Buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
                background=BACKGROUND, colour=WATER) -> np.ndarray:
@@ -452,30 +484,33 @@ class Renderer:
             raise BadInput("renderer: already closed")
         if shading not in SHADINGS:
             raise BadInput(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
+        if camera is not None and not isinstance(camera, Camera):
+            raise BadInput(f"camera: expected a tifluid.render.Camera or None, got {type(camera).__name__}")
         bg = _to_linear(_check_colour("background", background, allow_pair=True))
         albedo = _to_linear(_check_colour("colour", colour, allow_pair=False)[0])
         v, f = _check_mesh(vertices, faces)
         self._reserve(len(v), len(f))
 
-        camera = _fitted(camera, v, self.width / self.height)
-        mvp = (camera.projection(self.width / self.height) @ camera.view_matrix()).astype(np.float32)
-        eye = camera.eye().astype(np.float32)
-        right, up, forward = camera.axes()
-        light = _unit(-forward + 0.55 * up - 0.35 * right).astype(np.float32)   # headlight, up-left
+        aspect = self.width / self.height
+        camera = _fitted(camera, v, aspect)
+        _, right, up, forward = camera._look()
+        light = _unit(-forward + 0.55 * up - 0.35 * right)     # a headlight, raised up and to the left
+        # Viewer at infinity (OpenGL's default): one half vector for the whole frame.
+        half = _unit(light - forward)
+        uniforms = np.concatenate([
+            (camera.projection(aspect) @ camera.view_matrix()).ravel(),   # U_MVP
+            light, half, albedo, bg[0], bg[1], _LINE_LINEAR,   # U_LIGHT ... U_LINE
+        ]).astype(np.float32)
         mode = SHADINGS.index(shading)
 
         b = self._buf
-        if len(v) and len(f):
-            b.vertex_stage(v, f, mvp, eye, light, albedo, int(mode == GOURAUD))
-        else:
-            b.vertex_stage(np.zeros((1, 3), np.float32), np.zeros((0, 3), np.int32), mvp, eye, light,
-                           albedo, 0)
-        b.cover(len(f) if len(v) else 0)
-        out = np.empty((self.height, self.width), dtype=np.uint32)
-        b.shade(out, mode, int(bool(wireframe)), eye, light, albedo, bg[0], bg[1],
-                _to_linear(LINE))
-        # Packed little-endian RGBX -> (H, W, 3).
-        return np.ascontiguousarray(out.view(np.uint8).reshape(self.height, self.width, 4)[..., :3])
+        if len(v) == 0:
+            v = np.zeros((1, 3), np.float32)
+        b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, int(mode == GOURAUD))
+        b.cover(len(f))
+        image = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        b.shade(image.reshape(-1), mode, int(bool(wireframe)))     # writes straight into the numpy array
+        return image
 
     def triangle_ids(self) -> np.ndarray:
         """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty."""
@@ -503,7 +538,9 @@ _shared: dict = {}
 
 def render(vertices, faces, camera=None, width=300, height=300, shading="phong", wireframe=False,
            ssaa=1, background=BACKGROUND, colour=WATER) -> np.ndarray:
-    """One-off render; reuses one cached Renderer while the image size stays the same."""
+    """One-off render. Reuses one cached Renderer while the image size stays the same (not thread-safe:
+    give each thread, or each long-lived job, its own `Renderer`, and don't keep using it across a
+    Taichi restart)."""
     _check_size(width, height, ssaa)
     key = (int(width), int(height), int(ssaa))
     r = _shared.get(key)

@@ -206,7 +206,7 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
                     break
                 t1 = time.perf_counter()
                 v = sim.vertices
-                state["rows"].append(metrics.shape_metrics(v, faces, state["prev"]) | {"step": sim.step_count})
+                state["rows"].append(metrics.shape_metrics(v, faces, state["prev"], sim.edges) | {"step": sim.step_count})
                 state["prev"] = v
                 t2 = time.perf_counter()
                 if frames and sim.step_count % preset.output.frame_every == 0:
@@ -302,7 +302,7 @@ class _FrameSink:
         self.faces = faces
         self.camera = camera_for(preset, vertices)
         self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
-        self.style = dict(shading=r.shading, wireframe=r.wireframe, background=tuple(r.background), colour=tuple(r.colour))
+        self.style = render_style(preset)
         self.writer = frames.FrameWriter(out, fps=o.fps, frames=o.frames, video=o.video, gif=o.gif)
         # A resumed run's video is re-encoded from the frames already on disk.
         for k in range(resume_frames):
@@ -321,12 +321,24 @@ def _frame_sink(preset: Preset, out: Path, vertices, faces, resume_frames: int):
     return _FrameSink(preset, out, vertices, faces, resume_frames) if (o.frames or o.video or o.gif) else None
 
 
+def render_style(preset: Preset) -> dict:
+    """The keyword arguments of `Renderer.render` that the preset's [render] sets."""
+    r = preset.render
+    style = dict(shading=r.shading, wireframe=r.wireframe, background=tuple(r.background), colour=tuple(r.colour))
+    if r.shading == "glass":
+        env = str(Path(preset.base_dir, r.environment)) if r.environment else None
+        style.update(ior=r.ior, tint=tuple(r.tint), bounces=r.bounces, backdrop=r.backdrop, environment=env)
+    return style
+
+
 def camera_for(preset: Preset, vertices):
     """The preset's camera: orbit angles and fov from [render]; distance auto-frames the start."""
     from .render import Camera
 
     r = preset.render
-    cam = Camera.framing(vertices, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov)
+    # margin 1.35: room for the start to bulge (an octasphere's degree-4 vertices move out 18%)
+    cam = Camera.framing(vertices, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov, margin=1.35,
+                         aspect=r.width / r.height)
     if r.distance is not None:
         cam.distance = r.distance
     return cam

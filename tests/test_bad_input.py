@@ -1,0 +1,69 @@
+"""Every bad input: exit code 2, one line naming the file and what was expected, nothing written."""
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tifluid import presets
+from tifluid.cli import main
+from tifluid.errors import BadInput
+
+CORPUS = Path(__file__).parent / "bad_inputs"
+BAD_PRESETS = sorted(CORPUS.glob("*.toml"))
+
+
+def run_cli(capsys, *args):
+    code = main(list(args))
+    captured = capsys.readouterr()
+    return code, captured.out, captured.err
+
+
+def test_the_corpus_is_large():
+    assert len(BAD_PRESETS) >= 20
+
+
+@pytest.mark.parametrize("path", BAD_PRESETS, ids=lambda p: p.stem)
+def test_bad_preset_exits_2_with_one_line(path, tmp_path, capsys):
+    out = tmp_path / "out"
+    code, stdout, stderr = run_cli(capsys, "run", str(path), "--out", str(out), "--quiet")
+    assert code == 2
+    assert stdout == ""
+    lines = stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tifluid: error: ")
+    assert "Traceback" not in stderr
+    assert path.name in lines[0] or path.stem.replace("mesh_file_", "") in lines[0]
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("args", [
+    ["run"],
+    ["fly", "paper"],
+    ["run", "paper", "--steps", "ten"],
+    ["run", "paper", "--set", "nonsense"],
+    ["run", "paper", "--set", "run.stepz=3"],
+    ["run", "no-such-preset.toml"],
+    ["render", str(CORPUS / "open.obj"), "--out", "x.png"],
+    ["render", str(CORPUS / "not_a_mesh.obj"), "--out", "x.png"],
+])
+def test_bad_arguments_exit_2(args, capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, stdout, stderr = run_cli(capsys, *args)
+    assert code == 2 and stdout == ""
+    assert len(stderr.strip().splitlines()) == 1 and "Traceback" not in stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_console_script_prints_no_traceback(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "tifluid", "run", str(CORPUS / "mu_nan.toml"),
+                           "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and proc.stdout == ""
+    assert proc.stderr.strip().count("\n") == 0 and "[forces] mu" in proc.stderr
+
+
+def test_presets_are_never_evaluated(tmp_path):
+    evil = tmp_path / "evil.toml"
+    evil.write_text('[run]\nsteps = "__import__(\'os\').system(\'touch pwned\')"\n')
+    with pytest.raises(BadInput, match="steps"):
+        presets.load(evil)
+    assert not (tmp_path / "pwned").exists()

@@ -1,0 +1,95 @@
+"""A reference from outside the spring model: Ken Brakke's Surface Evolver, when it is installed.
+
+`minimise(vertices, faces)` writes the mesh as an Evolver datafile (vertices, edges, faces as
+oriented edge loops, one body held at the mesh's own volume), lets Evolver minimise the surface
+area (true surface tension) with conjugate gradient for a bounded number of `g` iterations,
+and reads the vertices back. The topology stays fixed: no refinement, equiangulation (`u`) or
+vertex averaging (`V`), so the result is the surface-tension minimum *of this mesh*, directly
+comparable with what the spring model makes of it.
+
+Evolver runs non-interactively (`evolver -x -i -f commands datafile`, stdin from /dev/null,
+in a temporary folder, under a timeout); everything it prints is kept off stdout. When the
+command is missing, or a run fails, `minimise` returns None: nothing here raises.
+"""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+COMMAND = "evolver"
+ITERATIONS = 500
+TIMEOUT_S = 120.0
+
+
+def available() -> bool:
+    """Whether the `evolver` command is on the PATH."""
+    return shutil.which(COMMAND) is not None
+
+
+def datafile(vertices, faces) -> str:
+    """The closed mesh as Evolver datafile text; the body's volume constraint is the mesh's volume."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    ids: dict = {}
+    edges: list = []
+    loops = []
+    for tri in f:
+        loop = []
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            key = (min(a, b), max(a, b))
+            if key not in ids:
+                edges.append(key)
+                ids[key] = len(edges)
+            loop.append(ids[key] if a < b else -ids[key])  # stored low -> high; negative runs it backwards
+        loops.append(loop)
+    tri = v[f]
+    volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6)
+    sign = "" if volume >= 0 else "-"  # faces must point out of the body
+    lines = ["// written by tifluid: one closed body at fixed volume, surface tension 1", "", "vertices"]
+    lines += [f"{i + 1} {x:.17g} {y:.17g} {z:.17g}" for i, (x, y, z) in enumerate(v)]
+    lines += ["", "edges"] + [f"{i + 1} {a + 1} {b + 1}" for i, (a, b) in enumerate(edges)]
+    lines += ["", "faces"] + [f"{i + 1} " + " ".join(map(str, loop)) for i, loop in enumerate(loops)]
+    body = " ".join(f"{sign}{i + 1}" for i in range(len(f)))
+    lines += ["", "bodies", f"1 {body} volume {abs(volume):.17g}", ""]
+    return "\n".join(lines)
+
+
+def commands(iterations: int, out_name: str = "vertices.txt") -> str:
+    """Conjugate gradient on, `iterations` gradient steps, every vertex printed to `out_name`, quit."""
+    dump = 'foreach vertex vv do printf "%d %.17g %.17g %.17g\\n", vv.id, vv.x, vv.y, vv.z'
+    return f"U\ng {int(iterations)}\n{{ {dump} }} >>> \"{out_name}\"\nquit 0\n"
+
+
+def minimise(vertices, faces, iterations: int = ITERATIONS, timeout: float = TIMEOUT_S):
+    """Vertices (N, 3) of the area minimum at the mesh's volume, same faces; None if Evolver is
+    missing, fails, times out or returns something that is not the same mesh."""
+    if not available():
+        return None
+    n = len(vertices)
+    with tempfile.TemporaryDirectory(prefix="tifluid-evolver-") as tmp:
+        folder = Path(tmp)
+        (folder / "mesh.fe").write_text(datafile(vertices, faces))
+        (folder / "commands.txt").write_text(commands(iterations))
+        try:
+            done = subprocess.run([COMMAND, "-x", "-i", "-f", "commands.txt", "mesh.fe"], cwd=folder,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                  timeout=timeout, check=False)
+        except (OSError, subprocess.TimeoutExpired):
+            return None
+        out = folder / "vertices.txt"
+        if done.returncode != 0 or not out.is_file():
+            return None
+        try:
+            rows = np.loadtxt(out, dtype=np.float64, ndmin=2)
+        except ValueError:
+            return None
+    if rows.shape != (n, 4) or not np.isfinite(rows).all():
+        return None
+    rows = rows[np.argsort(rows[:, 0])]
+    if not np.array_equal(rows[:, 0], np.arange(1, n + 1)):
+        return None
+    return rows[:, 1:].copy()
