@@ -13,18 +13,20 @@ components). With u = 1/r^2 the derivatives of ln r give (see `_far_field`)
     quadrupole -u^2 (2 Q r + tr(Q) r) + 4 u^3 (r.Q.r) r
     octupole   u^2 t - 4 u^3 (O:rr + (t.r) r) + 8 u^4 (O:rrr) r,   t_a = O_acc.
 
-The truncation error is ~ (b/|r|)^4 of the cell's monopole, b the largest distance of a cell point from
-its centre of mass. A cell is used whole when b < theta |r| (b is exact, measured over the cell's points:
-tighter than the side length, and it can never accept a cell holding the target when theta < 1).
-theta = 0 opens every cell and reproduces the direct sum up to summation order.
+The truncation error is ~ (b/|r|)^4 of the cell's monopole m/|r|, b the largest distance of a cell point
+from its centre of mass. A cell is used whole when b < theta |r| (b is exact, measured over the cell's
+points: tighter than the side length, and it can never accept a cell holding the target when theta < 1).
+theta = 0 opens every cell and reproduces the direct sum up to summation order. The default theta = 0.5
+gives an RMS relative error of ~6e-4 (largest per vertex ~1.2e-3) on icospheres of 2562 to 655362
+vertices; a monopole-only tree needs far smaller theta on such closed shells.
 
 Tree build (every call): on the host with numpy. Positions go to 63-bit Morton keys (21 bits an axis in
-the bounding cube), `np.argsort(kind="stable")` orders them (timsort, cheap on the almost-sorted keys of
-consecutive steps, ~50 ms at 1M keys), and the octree is built level by level: a cell with more than
+the bounding cube), `np.argsort(kind="stable")` orders them (timsort: 26 ms for 655k shuffled keys, 1 ms
+for the almost-sorted keys of consecutive steps), and the octree is built level by level: a cell with more than
 `leaf_size` points is split into the runs of equal 3L-bit key prefixes at level L+1. Nodes are kept in
 pre-order (sorted by first point, then depth), single-child chains are collapsed, and each node gets a
 skip pointer to the first node after its subtree. numpy was chosen over a Taichi radix tree (Karras) for
-being short and obviously right; it costs a few percent of a step. Everything that touches a vertex
+being short and obviously right; the whole host part costs ~13% of a step at 655k vertices on 2 cores. Everything that touches a vertex
 per node or per pair runs in Taichi kernels:
 - `_moments`: one thread per node sums its (contiguous, sorted) points: centre of mass, b^2, Q, O, all
   in offsets from the cell, so f32 loses nothing to cancellation.
@@ -58,12 +60,13 @@ def _spread_bits(x: np.ndarray) -> np.ndarray:
 
 def morton_keys(p: np.ndarray) -> np.ndarray:
     """63-bit Morton keys of points p (n, 3) in their bounding cube."""
-    p = np.asarray(p, dtype=np.float64)
-    lo = p.min(axis=0)
-    size = float((p.max(axis=0) - lo).max())
+    p = np.ascontiguousarray(np.asarray(p, dtype=np.float64).T)  # (3, n): numpy is slow along axis 0 of (n, 3)
+    lo = p.min(axis=1, keepdims=True)
+    size = float((p.max(axis=1, keepdims=True) - lo).max())
     scale = (1 << MORTON_BITS) / size if size > 0 else 0.0
-    q = np.clip(np.floor((p - lo) * scale), 0, (1 << MORTON_BITS) - 1).astype(np.uint64)
-    return _spread_bits(q[:, 0]) | (_spread_bits(q[:, 1]) << np.uint64(1)) | (_spread_bits(q[:, 2]) << np.uint64(2))
+    q = np.clip(np.floor((p - lo) * scale), 0, (1 << MORTON_BITS) - 1)
+    s = _spread_bits(q)
+    return s[0] | (s[1] << np.uint64(1)) | (s[2] << np.uint64(2))
 
 
 def build_octree(keys: np.ndarray, leaf_size: int):
@@ -233,6 +236,7 @@ class BarnesHutRepulsion:
         self._nodes_tree = None
         self.capacity = 0
         self.n_nodes = 0
+        self._order = np.arange(self.n)
         self._alloc_nodes(max(64, self.n // 4))  # a shell with leaves of 16 needs ~n/6
 
     def _alloc_nodes(self, capacity: int) -> None:
@@ -253,7 +257,10 @@ class BarnesHutRepulsion:
         """Sort the points and build the octree with its moments (compute() does this every call)."""
         p = pos.to_numpy().reshape(self.n, 3)
         keys = morton_keys(p)
-        order = np.argsort(keys, kind="stable")
+        # sort starting from the last call's order: points move little between steps, so the keys come
+        # almost sorted, which timsort does in ~1 ms (equal keys stay in their previous order)
+        order = self._order[np.argsort(keys[self._order], kind="stable")]
+        self._order = order
         start, end, skip = build_octree(keys[order], self.leaf_size)
         self.n_nodes = len(start)
         if self.n_nodes > self.capacity:

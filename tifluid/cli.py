@@ -68,7 +68,7 @@ def cmd_run(args) -> int:
     result = runner.run(preset, out, overwrite=args.overwrite, resume=args.resume,
                         progress=not args.quiet, argv=sys.argv)
     messages = {"done": f"done: {result.steps} steps",
-                "diverged": f"diverged at step {result.steps + 1}; frames and metrics so far are kept",
+                "diverged": f"{result.message}; frames and metrics so far are kept",
                 "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
     print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
     print(out)

@@ -155,6 +155,7 @@ class RunResult:
     steps: int  # steps completed
     rows: list = field(default_factory=list)
     exit_code: int = 0
+    message: str = ""
 
 
 def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
@@ -240,7 +241,8 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
         fileio.write_json(out / "run.json", record)
         sim.close()
     code = {"done": 0, "diverged": 3, "interrupted": 130}[status]
-    return RunResult(out=out, status=status, steps=sim.step_count, rows=state["rows"], exit_code=code)
+    return RunResult(out=out, status=status, steps=sim.step_count, rows=state["rows"], exit_code=code,
+                     message=record.get("message", ""))
 
 
 def _threads() -> int:

@@ -169,10 +169,10 @@ class Simulation:
             self.repulsion.compute(self.pos, self.disp, self.kg2)
             pull_along_edges(self.pos, self.disp, self._offsets, self._neighbours, self._inv_ke)
             move_capped(self.pos, self.disp, self.maxdisp, half, self.blowup, self._status)
-            self.step_count += 1
             if self._status[None]:
-                raise Diverged(f"simulation diverged at step {self.step_count}: "
-                               "non-finite or exploding displacement", self.step_count)
+                bad = self.step_count + 1
+                raise Diverged(f"simulation diverged at step {bad}: non-finite or exploding displacement", bad)
+            self.step_count += 1
 
     def close(self) -> None:
         """Free the Taichi memory of this simulation."""

@@ -1,0 +1,141 @@
+"""What a run leaves on disk: the files, their contents, and how they survive interruptions."""
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+import trimesh
+
+from tifluid import presets, runner
+from tifluid.cli import main
+
+HERE = Path(__file__).parent
+
+
+def files(folder: Path) -> dict:
+    """Every file under folder as bytes, by relative path (videos excluded: re-encoding may differ)."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file() and p.name not in ("run.json", "video.mp4")}
+
+
+@pytest.fixture(scope="module")
+def paper_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("paper")
+    assert main(["run", "paper", "--out", str(out), "--quiet", "--overwrite"]) == 0
+    return out
+
+
+def test_paper_run_writes_frames_video_metrics_and_mesh(paper_run):
+    frames = sorted((paper_run / "frames").glob("*.png"))
+    assert [p.name for p in frames] == [f"frame_{k:05d}.png" for k in range(100)]
+    assert iio.imread(frames[-1]).shape == (300, 300, 3)
+    video = iio.imread(paper_run / "video.mp4", plugin="pyav") if _has_pyav() else _decode(paper_run / "video.mp4")
+    assert video.shape == (100, 300, 300, 3)
+    rows = (paper_run / "metrics.csv").read_text().splitlines()
+    assert rows[0].startswith("step,volume,area,sphericity,axis_ratio,pole_ratio")
+    assert len(rows) == 102 and rows[-1].startswith("100,")
+    mesh = trimesh.load(paper_run / "final.ply", process=False)
+    assert (len(mesh.vertices), len(mesh.faces)) == (258, 512) and mesh.is_watertight
+    record = json.loads((paper_run / "run.json").read_text())
+    assert record["status"] == "done" and record["step"] == 100 and record["frames"] == 100
+    assert record["preset"]["mesh"]["kind"] == "octasphere" and record["arch"] == "x64"
+    assert set(record["versions"]) >= {"tifluid", "taichi", "numpy", "trimesh", "python"}
+    assert record["threads"] >= 1 and record["timings"]["total_s"] > 0
+    assert not list(paper_run.rglob(".*tmp*")), "temporary files left behind"
+
+
+def _has_pyav():
+    try:
+        import av  # noqa: F401
+        return True
+    except ImportError:
+        return False
+
+
+def _decode(path):
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    meta = reader.__next__()
+    w, h = meta["size"]
+    return np.stack([np.frombuffer(f, np.uint8).reshape(h, w, 3) for f in reader])
+
+
+def test_a_non_empty_folder_is_refused_and_kept(paper_run, capsys):
+    before = files(paper_run)
+    assert main(["run", "paper", "--out", str(paper_run), "--quiet"]) == 2
+    assert "--overwrite" in capsys.readouterr().err
+    assert files(paper_run) == before
+
+
+def test_two_runs_are_byte_identical(tmp_path):
+    a, b = tmp_path / "a", tmp_path / "b"
+    for out in (a, b):
+        assert main(["run", str(HERE / "presets/slow.toml"), "--out", str(out), "--quiet",
+                     "--set", "run.steps=60", "--set", "output.video=false"]) == 0
+    fa, fb = files(a), files(b)
+    assert set(fa) == set(fb) and len([k for k in fa if k.startswith("frames")]) == 6
+    assert fa == fb
+
+
+def test_divergence_exits_3_and_keeps_frames(tmp_path, capsys):
+    out = tmp_path / "div"
+    assert main(["run", str(HERE / "presets/diverge.toml"), "--out", str(out), "--quiet"]) == 3
+    assert "diverged at step" in capsys.readouterr().err
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "diverged" and record["diverged_at"] == record["step"] + 1
+    frames = sorted((out / "frames").glob("*.png"))
+    assert len(frames) == record["frames"] >= 1
+    for f in frames:
+        assert iio.imread(f).shape == (64, 64, 3)
+    assert len((out / "metrics.csv").read_text().splitlines()) == record["step"] + 2
+    assert not (out / "final.ply").exists()
+
+
+def test_sigint_then_resume_matches_an_uninterrupted_run(tmp_path):
+    preset = str(HERE / "presets/slow.toml")
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    assert runner.run(presets.load(preset), whole, progress=False).status == "done"
+
+    proc = subprocess.Popen([sys.executable, "-m", "tifluid", "run", preset, "--out", str(cut), "--quiet"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while len(list((cut / "frames").glob("frame_*.png"))) < 8 and time.time() < deadline:
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    record = json.loads((cut / "run.json").read_text())
+    assert record["status"] == "interrupted" and 0 < record["step"] < 400
+    for f in (cut / "frames").glob("*.png"):
+        iio.imread(f)  # every frame on disk is whole
+    assert not list(cut.rglob(".*tmp*"))
+
+    assert main(["run", preset, "--out", str(cut), "--quiet", "--resume"]) == 0
+    assert json.loads((cut / "run.json").read_text())["status"] == "done"
+    assert files(cut) == files(whole)
+    assert _decode(cut / "video.mp4").shape == _decode(whole / "video.mp4").shape
+
+
+def test_resume_needs_the_same_preset(tmp_path, capsys):
+    out = tmp_path / "r"
+    preset = str(HERE / "presets/slow.toml")
+    code = main(["run", preset, "--out", str(out), "--quiet", "--set", "run.steps=60", "--set", "output.video=false"])
+    assert code == 0
+    assert main(["run", preset, "--out", str(out), "--resume", "--quiet"]) == 2  # finished: no checkpoint left
+    assert "nothing to resume" in capsys.readouterr().err
+
+
+def test_render_command_renders_a_final_mesh(paper_run, tmp_path, capsys):
+    png = tmp_path / "final.png"
+    assert main(["render", str(paper_run / "final.ply"), "--out", str(png), "--shading", "flat",
+                 "--wireframe", "--width", "120", "--height", "90"]) == 0
+    image = iio.imread(png)
+    assert image.shape == (90, 120, 3)
+    assert len(np.unique(image.reshape(-1, 3), axis=0)) > 20  # shaded facets and lines, not a blank
