@@ -254,6 +254,14 @@ def merge(data: dict, overrides: dict) -> dict:
     return merged
 
 
+def preset_data(text: str, source: str = "<text>") -> dict:
+    """TOML text as data; BadInput if it is not TOML."""
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise BadInput(f"{source}: not valid TOML ({exc})") from None
+
+
 def read_toml(path: str | Path) -> dict:
     path = Path(path)
     if path.is_dir():
@@ -264,10 +272,7 @@ def read_toml(path: str | Path) -> dict:
         raise BadInput(f"{path}: preset not found (try `tifluid presets`)") from None
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInput(f"{path}: cannot read the preset ({exc})") from None
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise BadInput(f"{path}: not valid TOML ({exc})") from None
+    return preset_data(text, str(path))
 
 
 def resolve_path(name: str | Path) -> Path:
