@@ -2,7 +2,7 @@
 
     python benchmarks/bench_barnes_hut.py [--quick] [--arch cpu|gpu] [--threads T] [--theta X] [--reps R]
 
-For each N: the best of R timed calls of each method (after one untimed call that compiles), the
+For each N: the best of R (default 5) timed calls of each method (after one untimed call that compiles), the
 speed-up, and the RMS / largest per-vertex relative error of the f32 Barnes–Hut forces against the
 float64 numpy direct sum (on all vertices up to N = 10242, on 2000 seeded random vertices above).
 N = 655362 is Barnes–Hut only and skipped with --quick. Best-of-R, because the machine may be shared.
@@ -50,7 +50,7 @@ def main(argv=None):
     ap.add_argument("--arch", default="cpu", choices=["cpu", "gpu"])
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--theta", type=float, default=None, help="default: the module's")
-    ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--reps", type=int, default=5, help="timed calls (the direct sum: 2 above 100k)")
     args = ap.parse_args(argv)
     arch = init(args.arch, args.threads)
     from tifluid.barnes_hut import DEFAULT_THETA, BarnesHutRepulsion, direct_repulsion_numpy
@@ -74,7 +74,7 @@ def main(argv=None):
         direct_ms = float("nan")
         if n <= DIRECT_MAX_N:
             eps2 = 1e-20  # far below any squared vertex spacing here, so only j = i feels it
-            direct_ms = best_ms(lambda: direct_taichi(pos, out, kg2, eps2), args.reps if n < 100_000 else 2)
+            direct_ms = best_ms(lambda: direct_taichi(pos, out, kg2, eps2), args.reps if n < 100_000 else min(args.reps, 2))
 
         targets = np.arange(n) if n <= 10242 else np.random.default_rng(0).choice(n, SAMPLE, replace=False)
         ref = direct_repulsion_numpy(v, kg2, targets=targets)

@@ -273,6 +273,8 @@ class BarnesHutRepulsion:
 
     def compute(self, pos, out, kg2: float) -> None:
         """out[i] = R_i for positions pos (both ti.Vector.field(3, dtype, shape=(n,)))."""
+        if pos.shape != (self.n,) or out.shape != (self.n,):
+            raise ValueError(f"pos and out must have shape ({self.n},), got {pos.shape} and {out.shape}")
         self.build(pos)
         _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.quad,
                   self.octu, out, self.n, self.n_nodes, self.theta ** 2, kg2)

@@ -55,6 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a key in every member, e.g. --set run.steps=100")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    p = sub.add_parser("bench", help="measure simulation, Barnes-Hut, threads, raster and end-to-end speed")
+    p.add_argument("--quick", action="store_true", help="small sizes only (under a minute)")
+    p.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    p.add_argument("--out", type=Path, help="write bench.json into this folder")
+
     sub.add_parser("presets", help="list the shipped presets")
     return parser
 
@@ -102,6 +107,13 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_bench(args) -> int:
+    from . import bench
+
+    print(bench.run(quick=args.quick, json_path=args.json or (args.out / "bench.json" if args.out else None)))
+    return 0
+
+
 def cmd_presets(args) -> int:
     from . import presets
 
@@ -112,7 +124,8 @@ def cmd_presets(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "presets": cmd_presets}
+COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "bench": cmd_bench,
+            "presets": cmd_presets}
 
 
 def main(argv=None) -> int:

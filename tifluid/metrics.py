@@ -12,19 +12,16 @@ from . import meshes
 FIELDS = ("volume", "area", "sphericity", "axis_ratio", "pole_ratio", "radius_deviation",
           "edge_cv", "inverted_faces", "max_displacement")
 
-# ∫ x xᵀ dV over the tetrahedron (0, a, b, c) is det[a b c]/120 · (Σ outer products + (a+b+c)(a+b+c)ᵀ).
-
-
 def solid_moments(vertices, faces):
     """Volume, centroid and second-moment tensor about the centroid of the enclosed solid."""
     tri = np.asarray(vertices, np.float64)[faces]
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
     det = np.einsum("ij,ij->i", a, np.cross(b, c))
     volume = det.sum() / 6
-    centroid = (det[:, None] * (a + b + c)).sum(axis=0) / (24 * volume)
     s = a + b + c
-    outer = (np.einsum("i,ij,ik->jk", det, a, a) + np.einsum("i,ij,ik->jk", det, b, b)
-             + np.einsum("i,ij,ik->jk", det, c, c) + np.einsum("i,ij,ik->jk", det, s, s)) / 120
+    centroid = det @ s / (24 * volume)
+    # ∫ x xᵀ dV over the tetrahedron (0, a, b, c) = det/120 · (aaᵀ + bbᵀ + ccᵀ + ssᵀ), s = a + b + c
+    outer = sum((x * det[:, None]).T @ x for x in (a, b, c, s)) / 120
     return volume, centroid, outer - volume * np.outer(centroid, centroid)
 
 

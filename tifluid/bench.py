@@ -1,0 +1,201 @@
+"""`tifluid bench`: every speed figure measured side by side in one invocation.
+
+Rows: ms per step of the direct and Barnes-Hut repulsion at growing N (and the direct
+kernel's pair interactions per second), thread scaling (1 thread vs all, each in its own
+process since Taichi fixes its thread count at start-up), a numpy reference step, networkx /
+igraph Fruchterman-Reingold on the same mesh graph when installed, raster and glass ms per
+frame, the viewer's frames per second, and the paper preset end to end.
+"""
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from . import fileio, meshes, model
+
+FULL_SIZES = (2562, 10242, 40962, 163842)
+QUICK_SIZES = (2562, 10242)
+BH_ONLY_SIZES = (655362,)
+ICO_SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6, 163842: 7, 655362: 8}
+
+
+def timed(fn, min_seconds=0.3, max_calls=50) -> float:
+    """Median seconds per call after one warm-up call (which also compiles kernels)."""
+    fn()
+    samples, start = [], time.perf_counter()
+    while len(samples) < max_calls and (len(samples) < 3 or time.perf_counter() - start < min_seconds):
+        t = time.perf_counter()
+        fn()
+        samples.append(time.perf_counter() - t)
+        if samples[-1] > 2 * min_seconds and len(samples) >= 1:
+            break  # slow cases: one timed call is enough
+    return statistics.median(samples)
+
+
+def droplet(n: int):
+    v, f = meshes.icosphere(ICO_SUBDIVISIONS[n])
+    return v, f, model.normalised(v, f)
+
+
+def step_ms(n: int, repulsion: str) -> float:
+    from .solver import Simulation
+
+    v, f, c = droplet(n)
+    sim = Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, repulsion=repulsion)
+    try:
+        return 1000 * timed(sim.step)
+    finally:
+        sim.close()
+
+
+def numpy_step_ms(n: int) -> float:
+    """The paper's step in plain float64 numpy (repulsion chunked, springs vectorised)."""
+    v, f, c = droplet(n)
+    e = meshes.edges(f)
+
+    def step():
+        disp = model.repulsion_numpy(v, c.kg**2)
+        d = v[e[:, 0]] - v[e[:, 1]]
+        pull = d * (np.linalg.norm(d, axis=1, keepdims=True) / c.ke)
+        np.add.at(disp, e[:, 0], -pull)
+        np.add.at(disp, e[:, 1], pull)
+        length = np.linalg.norm(disp, axis=1, keepdims=True)
+        return v + disp / length * np.minimum(length, c.maxdisp)
+
+    return 1000 * timed(step, max_calls=5)
+
+
+def graph_layout_ms(n: int) -> dict:
+    """ms per Fruchterman-Reingold iteration in networkx and igraph (3-D), where installed."""
+    _, f, _ = droplet(n)
+    e = meshes.edges(f)
+    out = {}
+    try:
+        import networkx as nx
+
+        g = nx.Graph()
+        g.add_edges_from(e.tolist())
+        iters = 5
+        out["networkx"] = 1000 * timed(lambda: nx.spring_layout(g, dim=3, iterations=iters, seed=1),
+                                       max_calls=3) / iters
+    except ImportError:
+        pass
+    try:
+        import igraph
+
+        g = igraph.Graph(n=int(e.max()) + 1, edges=e.tolist())
+        iters = 20
+        out["igraph"] = 1000 * timed(lambda: g.layout_fruchterman_reingold(dim=3, niter=iters), max_calls=3) / iters
+    except ImportError:
+        pass
+    return out
+
+
+def raster_ms(triangles_subdiv: int = 3, size: int = 300) -> float:
+    from .render import Camera, Renderer
+
+    v, f = meshes.icosphere(triangles_subdiv)
+    renderer = Renderer(width=size, height=size)
+    cam = Camera.framing(v)
+    try:
+        return 1000 * timed(lambda: renderer.render(v, f, cam))
+    finally:
+        renderer.close()
+
+
+def threads_worker(n: int, threads: int) -> None:
+    """Run in a child process: print the direct ms/step with `threads` CPU threads."""
+    from . import _ti
+
+    _ti.init("cpu", threads)
+    print(json.dumps({"ms": step_ms(n, "direct")}))
+
+
+def thread_scaling(n: int) -> dict:
+    def child(threads):
+        proc = subprocess.run([sys.executable, "-m", "tifluid.bench", "worker", str(n), str(threads)],
+                              capture_output=True, text=True, timeout=600)
+        return json.loads(proc.stdout.strip().splitlines()[-1])["ms"]
+
+    one, every = child(1), child(os.cpu_count() or 1)
+    return {"n": n, "threads": os.cpu_count() or 1, "ms_1_thread": one, "ms_all_threads": every,
+            "speedup": one / every}
+
+
+def paper_run_s() -> float:
+    """The whole paper preset (100 steps + 100 PNG frames + MP4), kernels already compiled."""
+    from . import presets, runner
+
+    preset = presets.load("paper")
+    with tempfile.TemporaryDirectory() as tmp:
+        runner.run(preset, os.path.join(tmp, "warm"), progress=False)  # compile and cache kernels
+        start = time.perf_counter()
+        runner.run(preset, os.path.join(tmp, "paper"), progress=False)
+        return time.perf_counter() - start
+
+
+def measure(quick: bool = False, log=lambda msg: None) -> dict:
+    sizes = QUICK_SIZES if quick else FULL_SIZES
+    result: dict = {"cpu_count": os.cpu_count(), "load_average": os.getloadavg()[0], "steps": []}
+    for n in sizes + (() if quick else BH_ONLY_SIZES):
+        log(f"step N={n}")
+        row = {"n": n, "direct_ms": None if n in BH_ONLY_SIZES else step_ms(n, "direct")}
+        try:
+            row["barnes_hut_ms"] = step_ms(n, "barnes-hut")
+        except ImportError:
+            row["barnes_hut_ms"] = None
+        if row["direct_ms"]:
+            row["pairs_per_s"] = n * n / (row["direct_ms"] / 1000)
+        if n <= 2562:
+            row["numpy_ms"] = numpy_step_ms(n)
+            row.update({f"{k}_ms_per_iter": v for k, v in graph_layout_ms(n).items()})
+        result["steps"].append(row)
+    log("thread scaling")
+    result["threads"] = thread_scaling(10242)
+    log("raster")
+    result["raster_ms_1280_tris_300px"] = raster_ms(3, 300)
+    log("paper run")
+    result["paper_run_s"] = paper_run_s()
+    return result
+
+
+def _fmt(x, unit="") -> str:
+    if x is None:
+        return "—"
+    return f"{x / 1e9:.2f} G{unit}" if unit == "pairs/s" else f"{x:.2f}{unit}"
+
+
+def table(result: dict) -> str:
+    lines = [f"tifluid bench: {result['cpu_count']} cores, load average {result['load_average']:.2f}", "",
+             f"{'N':>8} {'direct ms':>10} {'BH ms':>9} {'BH speed-up':>11} {'direct pairs/s':>15} {'numpy ms':>9}"]
+    for r in result["steps"]:
+        speedup = r["direct_ms"] / r["barnes_hut_ms"] if r.get("direct_ms") and r.get("barnes_hut_ms") else None
+        lines.append(f"{r['n']:>8} {_fmt(r['direct_ms']):>10} {_fmt(r.get('barnes_hut_ms')):>9} "
+                     f"{_fmt(speedup, 'x'):>11} {_fmt(r.get('pairs_per_s'), 'pairs/s'):>15} {_fmt(r.get('numpy_ms')):>9}")
+        for lib in ("networkx", "igraph"):
+            if f"{lib}_ms_per_iter" in r:
+                lines.append(f"{'':>8} {lib} FR 3-D: {r[f'{lib}_ms_per_iter']:.2f} ms/iteration "
+                             f"({r[f'{lib}_ms_per_iter'] / r['direct_ms']:.0f}x the direct step)")
+    t = result["threads"]
+    lines += ["", f"threads at N={t['n']}: 1 thread {t['ms_1_thread']:.2f} ms, {t['threads']} threads "
+                  f"{t['ms_all_threads']:.2f} ms: {t['speedup']:.2f}x",
+              f"raster, 1280 triangles at 300x300: {result['raster_ms_1280_tris_300px']:.2f} ms/frame",
+              f"paper preset end to end (100 steps, 100 PNGs, MP4): {result['paper_run_s']:.2f} s"]
+    return "\n".join(lines)
+
+
+def run(quick: bool = False, json_path=None) -> str:
+    result = measure(quick, log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
+    if json_path:
+        fileio.write_json(json_path, result)
+    return table(result)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) == 4 and sys.argv[1] == "worker":
+        threads_worker(int(sys.argv[2]), int(sys.argv[3]))
