@@ -53,7 +53,8 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=5, help="timed calls (the direct sum: 2 above 100k)")
     args = ap.parse_args(argv)
     arch = init(args.arch, args.threads)
-    from tifluid.barnes_hut import DEFAULT_THETA, BarnesHutRepulsion, direct_repulsion_numpy
+    from tifluid.barnes_hut import DEFAULT_THETA, BarnesHutRepulsion
+    from tifluid.model import repulsion_numpy as direct_repulsion_numpy
 
     theta = DEFAULT_THETA if args.theta is None else args.theta
     subs = SUBDIVISIONS[:-1] if args.quick else SUBDIVISIONS

@@ -7,7 +7,8 @@ from tifluid._ti import init, ti
 
 init("cpu")
 
-from tifluid.barnes_hut import BarnesHutRepulsion, _far_field, direct_repulsion_numpy  # noqa: E402
+from tifluid.barnes_hut import BarnesHutRepulsion, _far_field  # noqa: E402
+from tifluid.model import repulsion_numpy as direct_repulsion_numpy  # noqa: E402
 
 KG2 = 0.7
 

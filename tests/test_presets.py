@@ -78,3 +78,15 @@ def test_bad_values_name_file_key_and_expectation(overrides, words):
     with pytest.raises(BadInput, match=words) as info:
         presets.load("paper", overrides)
     assert "\n" not in str(info.value)
+
+
+def test_barnes_hut_reaches_the_same_verdicts_as_direct():
+    from tifluid.report import shape_kind
+
+    for name, kind in (("football", "prolate"), ("icosphere", "round")):
+        direct = relax(name, 500, run__dtype='"f64"')
+        tree = relax(name, 500, run__dtype='"f64"', forces__repulsion='"barnes-hut"')
+        assert shape_kind(direct) == shape_kind(tree) == kind
+        for key in ("pole_ratio", "sphericity", "radius_deviation", "edge_cv"):
+            # the football is still moving at step 500, so its small force errors show a little more
+            assert tree[key] == pytest.approx(direct[key], rel=1e-3 if kind == "round" else 5e-3)

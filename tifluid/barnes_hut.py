@@ -100,24 +100,6 @@ def build_octree(keys: np.ndarray, leaf_size: int):
     return start.astype(np.int32), end.astype(np.int32), skip.astype(np.int32)
 
 
-def direct_repulsion_numpy(pos: np.ndarray, kg2: float, targets=None, chunk_pairs: int = 1 << 22) -> np.ndarray:
-    """Float64 direct sum R_i = kg2 sum_j (p_i - p_j)/|p_i - p_j|^2; coincident pairs (and j = i) give 0.
-
-    `targets`: optional indices of the vertices to evaluate (all by default); returns (len(targets), 3).
-    Chunked over targets so that 100k+ vertices fit in memory.
-    """
-    p = np.asarray(pos, dtype=np.float64)
-    idx = np.arange(len(p)) if targets is None else np.asarray(targets)
-    out = np.empty((len(idx), 3))
-    step = max(1, chunk_pairs // max(1, len(p)))
-    for a in range(0, len(idx), step):
-        d = p[idx[a:a + step], None, :] - p[None, :, :]
-        r2 = np.einsum("ijk,ijk->ij", d, d)
-        inv = np.divide(1.0, r2, out=np.zeros_like(r2), where=r2 > 0)
-        out[a:a + step] = kg2 * np.einsum("ijk,ij->ik", d, inv)
-    return out
-
-
 # ------------------------------------------------------------------------------------------- kernels
 
 @ti.func

@@ -48,15 +48,18 @@ def normalised(vertices, faces, sigma: float | None = None, mu: float = 0.2) -> 
     return Constants(kg=float(np.sqrt(2 * e * sigma * L**2 / (n * (n - 1)))), ke=L / sigma, maxdisp=mu * L)
 
 
-def repulsion_numpy(vertices, kg2: float, chunk: int = 2048) -> np.ndarray:
-    """Σ_j kg² (p_i − p_j)/|p_i − p_j|² in float64, chunked so large meshes fit in memory."""
-    p = np.asarray(vertices, np.float64)
-    out = np.empty_like(p)
-    for start in range(0, len(p), chunk):
-        d = p[start:start + chunk, None, :] - p[None, :, :]
+def repulsion_numpy(vertices, kg2: float, targets=None, chunk_pairs: int = 1 << 22) -> np.ndarray:
+    """Σ_j kg² (p_i − p_j)/|p_i − p_j|² in float64 (coincident pairs and j = i give 0), for every
+    vertex or only `targets`; chunked so that 100k+ vertices fit in memory."""
+    p = np.asarray(vertices, dtype=np.float64)
+    idx = np.arange(len(p)) if targets is None else np.asarray(targets)
+    out = np.empty((len(idx), 3))
+    step = max(1, chunk_pairs // max(1, len(p)))
+    for a in range(0, len(idx), step):
+        d = p[idx[a:a + step], None, :] - p[None, :, :]
         r2 = np.einsum("ijk,ijk->ij", d, d)
-        np.divide(1.0, r2, out=r2, where=r2 > 0)
-        out[start:start + chunk] = kg2 * np.einsum("ij,ijk->ik", r2, d)
+        inv = np.divide(1.0, r2, out=np.zeros_like(r2), where=r2 > 0)
+        out[a:a + step] = kg2 * np.einsum("ijk,ij->ik", d, inv)
     return out
 
 

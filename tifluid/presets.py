@@ -59,7 +59,7 @@ class Forces:
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
     repulsion: str = spec("direct", choices=("direct", "barnes-hut", "auto"))
-    theta: float = spec(0.5, range=(0.0, 2.0), doc="Barnes-Hut opening angle")
+    theta: float = spec(0.5, range=(0.0, 0.95), doc="Barnes-Hut opening angle (0: exact)")
 
 
 @dataclass

@@ -13,6 +13,9 @@ The pipeline, one kernel per stage (like tinyrenderer):
 
 Colours given by the caller (mesh colour, background) are display (sRGB) values in 0..1;
 lighting and the ssaa average happen in linear light.
+
+`shading="glass"` ray-traces the drop as clear water in front of a backdrop instead (`tifluid.glass`):
+same camera, same ssaa, its own options (ior, tint, bounces, backdrop, environment, progress).
 """
 # No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.
 
@@ -25,7 +28,7 @@ from tifluid._ti import current_arch, init, ti
 from tifluid.errors import BadInput
 from tifluid.frames import write_png
 
-SHADINGS = ("flat", "gouraud", "phong")
+SHADINGS = ("flat", "gouraud", "phong", "glass")   # glass: ray traced (tifluid.glass)
 SSAA = (1, 2, 4)
 
 WATER = (0.22, 0.52, 0.86)                      # default droplet colour
@@ -465,6 +468,8 @@ class Renderer:
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
         self._buf = _Buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._glass = None       # the ray tracer, made on the first glass frame
+        self._last = "raster"    # which one drew the last frame (for triangle_ids)
 
     def _reserve(self, n_vertices, n_faces):
         """Make room for a mesh: a new, 1.5x bigger set of buffers (and kernels) when it does not fit."""
@@ -478,8 +483,13 @@ class Renderer:
         self._buf = _Buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
-               background=BACKGROUND, colour=WATER) -> np.ndarray:
-        """Render one frame; returns a new uint8 array (height, width, 3)."""
+               background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
+               backdrop="checker", environment=None, progress=False) -> np.ndarray:
+        """Render one frame; returns a new uint8 array (height, width, 3).
+
+        ior, tint, bounces, backdrop, environment and progress are for shading="glass" (see
+        `tifluid.glass.Glass.render`) and ignored by the other shadings; glass ignores wireframe,
+        background and colour."""
         if self._buf is None:
             raise BadInput("renderer: already closed")
         if shading not in SHADINGS:
@@ -489,6 +499,8 @@ class Renderer:
         bg = _to_linear(_check_colour("background", background, allow_pair=True))
         albedo = _to_linear(_check_colour("colour", colour, allow_pair=False)[0])
         v, f = _check_mesh(vertices, faces)
+        if shading == "glass":
+            return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress)
         self._reserve(len(v), len(f))
 
         aspect = self.width / self.height
@@ -510,12 +522,27 @@ class Renderer:
         b.cover(len(f))
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
         b.shade(image.reshape(-1), mode, int(bool(wireframe)))     # writes straight into the numpy array
+        self._last = "raster"
+        return image
+
+    def _glass_render(self, v, f, camera, ior, tint, bounces, backdrop, environment, progress):
+        from tifluid import glass
+
+        glass.check_options(ior, tint, bounces, backdrop, environment)   # before any work
+        if self._glass is None:
+            self._glass = glass.Glass(self.width, self.height, self.ssaa, max_triangles=self._buf.max_triangles)
+        image = self._glass.render(v, f, _fitted(camera, v, self.width / self.height), ior=ior, tint=tint,
+                                   bounces=bounces, backdrop=backdrop, environment=environment, progress=progress)
+        self._last = "glass"
         return image
 
     def triangle_ids(self) -> np.ndarray:
-        """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty."""
+        """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty.
+        After a glass frame: the triangle each sample's primary ray hits first."""
         if self._buf is None:
             raise BadInput("renderer: already closed")
+        if self._last == "glass":
+            return self._glass.triangle_ids()
         key = self._buf.vbuf.to_numpy()
         ids = (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
         ids[key == np.uint64(EMPTY)] = -1
@@ -525,6 +552,9 @@ class Renderer:
         if self._buf is not None:
             self._buf.destroy()
             self._buf = None
+        if self._glass is not None:
+            self._glass.close()
+            self._glass = None
 
     def __enter__(self):
         return self
@@ -537,10 +567,12 @@ _shared: dict = {}
 
 
 def render(vertices, faces, camera=None, width=300, height=300, shading="phong", wireframe=False,
-           ssaa=1, background=BACKGROUND, colour=WATER) -> np.ndarray:
+           ssaa=1, background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
+           backdrop="checker", environment=None, progress=None) -> np.ndarray:
     """One-off render. Reuses one cached Renderer while the image size stays the same (not thread-safe:
     give each thread, or each long-lived job, its own `Renderer`, and don't keep using it across a
-    Taichi restart)."""
+    Taichi restart). The glass options are `Renderer.render`'s; progress=None shows a bar only for a
+    large glass frame."""
     _check_size(width, height, ssaa)
     key = (int(width), int(height), int(ssaa))
     r = _shared.get(key)
@@ -550,7 +582,8 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
         _shared.clear()
         r = _shared[key] = Renderer(*key)
     return r.render(vertices, faces, camera=camera, shading=shading, wireframe=wireframe,
-                    background=background, colour=colour)
+                    background=background, colour=colour, ior=ior, tint=tint, bounces=bounces,
+                    backdrop=backdrop, environment=environment, progress=progress)
 
 
 def render_file(mesh_path, out_png, **kwargs) -> np.ndarray:

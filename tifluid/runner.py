@@ -30,7 +30,7 @@ GENERATORS = {
     "box": lambda m: meshes.box(m.subdivisions),
     "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
 }
-BARNES_HUT_FROM = 20000  # "auto" repulsion switches to Barnes-Hut at this many vertices
+BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
 BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
 
 

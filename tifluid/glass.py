@@ -1,0 +1,682 @@
+"""Ray-traced glass: the droplet as a clear ball of water that refracts a backdrop.
+
+The paper's first item of future work, "a ray-tracing shader to add refraction and transparency".
+A deterministic Whitted tracer in Taichi kernels, one short function per stage:
+
+1. `build_bvh` (numpy, once per topology): a bounding volume hierarchy by median split of the
+   triangle centroids, flattened depth first: a node's left child is the next node, `right` names
+   the other one, and a leaf holds `count` triangles from `first` (triangles are kept in leaf order).
+2. `upload`, `refit` (every frame): smooth vertex normals, the drop's volume, the triangles in leaf
+   order, then the node boxes bottom-up. The mesh deforms but its faces stay the same, so the tree
+   is refitted, not rebuilt.
+3. `trace`: per pixel, ssaa primary rays of the rasteriser's camera (`primary`); each ray's tree of
+   reflections and refractions walked on a small fixed stack (`radiance`): the closest hit
+   (`closest`), Fresnel's split at the surface (`fresnel`, Snell's law, total internal reflection),
+   Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop`.
+
+The backdrop is the only light, so no pixel is brighter than the backdrop's brightest colour.
+Colours are linear inside the kernels; tint and the environment image are display (sRGB) values.
+"""
+# No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.
+
+import math
+import os
+import statistics
+import sys
+import time
+
+import numpy as np
+
+from tifluid._ti import current_arch, init, threads, ti
+from tifluid.errors import BadInput
+from tifluid.render import LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _gamma_lut, _to_linear, unit
+
+BACKDROPS = ("checker", "sky", "image", "split")     # split: left half red, right half blue (for tests)
+CHECKER, SKY, IMAGE, SPLIT = range(4)
+
+LEAF = 4              # most triangles in a BVH leaf
+STACK = 32            # BVH traversal stack; median split keeps the depth near log2(F / LEAF)
+RAYS = 8              # ray-tree stack: depth first it holds at most `bounces` + 1 rays, most far fewer
+MIN_WEIGHT = 1.0 / 512  # a branch carrying less light than this is dropped
+INF = 1e30
+ROBUST = 1.0 + 4 * 2.0**-24   # a slab test's far distance times this never loses a box the ray grazes
+BOX_PAD = 1e-5        # leaf boxes grow by this fraction of their size (and of their distance from 0)
+OFFSET = 1e-4         # secondary rays start this far (times the camera distance) off the surface
+PLANE_BEHIND = 1.0    # the backdrop plane is this many camera distances behind the target
+CHECKS = 4.0          # checker squares per half height of the view at the plane
+
+CHECKER_COLOURS = (_to_linear((0.92, 0.92, 0.88)), _to_linear((0.16, 0.19, 0.25)))
+SPLIT_COLOURS = (_to_linear((0.90, 0.12, 0.10)), _to_linear((0.10, 0.22, 0.90)))   # left, right
+ZENITH, HORIZON = _to_linear((0.28, 0.48, 0.82)), _to_linear((0.86, 0.91, 0.97))
+GROUND_NEAR, GROUND_FAR = _to_linear((0.48, 0.43, 0.36)), _to_linear((0.20, 0.17, 0.14))
+PROGRESS_SAMPLES = 2_000_000   # `progress=None` shows a bar from this many samples (about 1 s on 2 cores)
+
+# Per-frame constants in one small f32 field, like the rasteriser's uniforms.
+U_EYE, U_RIGHT, U_UP, U_FWD, U_PLANE, U_PX, U_PY, U_TINT, U_MEAN, U_IOR, U_OFFSET, U_IMG = (
+    0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 28, 29)
+N_UNIFORMS = 31
+
+Hit = ti.types.struct(t=ti.f32, u=ti.f32, v=ti.f32, k=ti.i32)     # k: the triangle in leaf order
+Light = ti.types.struct(colour=ti.math.vec3, face=ti.i32)         # face: the primary ray's face id
+
+
+# --------------------------------------------------------------------------------------------
+# BVH build (numpy, once per topology)
+# --------------------------------------------------------------------------------------------
+
+def build_bvh(vertices, faces, leaf=LEAF) -> dict:
+    """Median split on the longest axis of the centroids, flattened depth first.
+
+    Returns `order` (the faces in leaf order) and per node `right` (-1 for a leaf), `first`
+    and `count` (0 for an inner node). A child's index is always above its parent's.
+    """
+    faces = np.asarray(faces)
+    centroids = np.asarray(vertices, np.float64)[faces].mean(axis=1) if len(faces) else np.zeros((0, 3))
+    order = np.arange(len(faces), dtype=np.int32)
+    right, first, count = [], [], []
+
+    def split(lo, hi, depth):
+        node = len(right)
+        right.append(-1)
+        first.append(lo)
+        count.append(hi - lo)
+        if hi - lo <= leaf:
+            return node, depth
+        c = centroids[order[lo:hi]]
+        axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
+        order[lo:hi] = order[lo:hi][np.argsort(c[:, axis], kind="stable")]
+        mid = (lo + hi) // 2
+        count[node] = 0
+        _, d_left = split(lo, mid, depth + 1)          # the left child is node + 1
+        right[node], d_right = split(mid, hi, depth + 1)
+        return node, max(d_left, d_right)
+
+    depth = split(0, len(faces), 1)[1] if len(faces) else 0
+    if depth >= STACK:
+        raise BadInput(f"glass: a BVH {depth} levels deep exceeds the traversal stack ({STACK})")
+    return {"order": order, "right": np.array(right, np.int32), "first": np.array(first, np.int32),
+            "count": np.array(count, np.int32), "depth": depth}
+
+
+@ti.data_oriented
+class _Scene:
+    """The fields of one Glass: mesh, BVH, uniforms and the per-sample face ids, in one SNodeTree."""
+
+    def __init__(self, width, height, ssaa, max_vertices, max_triangles):
+        self.width, self.height, self.ssaa = width, height, ssaa
+        self.max_vertices, self.max_triangles = max_vertices, max_triangles
+        fb = ti.FieldsBuilder()
+        self.pos, self.normal = ti.Vector.field(3, ti.f32), ti.Vector.field(3, ti.f32)
+        fb.dense(ti.i, max_vertices).place(self.pos, self.normal)
+        self.tri = ti.Vector.field(3, ti.i32)          # faces as given (normals, volume)
+        self.leaf_tri = ti.Vector.field(3, ti.i32)     # faces in leaf order ...
+        self.face_id = ti.field(ti.i32)                # ... and their index in the faces given
+        self.v0, self.e1, self.e2 = (ti.Vector.field(3, ti.f32) for _ in range(3))
+        fb.dense(ti.i, max_triangles).place(self.tri, self.leaf_tri, self.face_id, self.v0, self.e1, self.e2)
+        self.lo, self.hi = ti.Vector.field(3, ti.f32), ti.Vector.field(3, ti.f32)
+        self.right, self.first, self.count = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
+        fb.dense(ti.i, 2 * max_triangles).place(self.lo, self.hi, self.right, self.first, self.count)
+        self.n_faces, self.n_nodes = ti.field(ti.i32), ti.field(ti.i32)
+        self.volume, self.orient = ti.field(ti.f32), ti.field(ti.f32)
+        self.sigma = ti.Vector.field(3, ti.f32)        # absorption per unit length
+        fb.place(self.n_faces, self.n_nodes, self.volume, self.orient, self.sigma)
+        self.u = ti.field(ti.f32)
+        fb.dense(ti.i, N_UNIFORMS).place(self.u)
+        self.ids = ti.field(ti.i32)
+        fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.ids)
+        self.lut = ti.field(ti.i32)
+        fb.dense(ti.i, LUT_SIZE).place(self.lut)
+        self.tree = fb.finalize()
+        self.lut.from_numpy(_gamma_lut())
+
+    def destroy(self):
+        self.tree.destroy()
+
+
+@ti.data_oriented
+class _Image:
+    """An environment image (linear RGB texels), in its own SNodeTree."""
+
+    def __init__(self, rgb):
+        self.rows, self.cols = rgb.shape[:2]
+        fb = ti.FieldsBuilder()
+        self.texels = ti.Vector.field(3, ti.f32)
+        fb.dense(ti.ij, (self.rows, self.cols)).place(self.texels)
+        self.tree = fb.finalize()
+        self.texels.from_numpy(np.ascontiguousarray(rgb, np.float32))
+        self.mean = rgb.reshape(-1, 3).mean(axis=0)
+
+    def destroy(self):
+        self.tree.destroy()
+
+
+def load_image(path) -> np.ndarray:
+    """An image file as linear RGB floats (H, W, 3); BadInput if it cannot be read."""
+    import imageio.v3 as iio
+
+    try:
+        a = np.asarray(iio.imread(str(path)))
+    except (OSError, ValueError) as e:
+        raise BadInput(f"environment: cannot read an image from {path} ({e})") from None
+    if a.ndim == 4:                      # an animation: its first frame
+        a = a[0]
+    if a.ndim == 2:
+        a = a[:, :, None]
+    if a.ndim != 3 or a.shape[0] == 0 or a.shape[1] == 0 or a.shape[2] not in (1, 2, 3, 4):
+        raise BadInput(f"environment: expected an RGB image in {path}, got shape {a.shape}")
+    scale = float(np.iinfo(a.dtype).max) if a.dtype.kind in "ui" else 1.0
+    rgb = a[:, :, :3] if a.shape[2] >= 3 else np.repeat(a[:, :, :1], 3, axis=2)
+    return _to_linear(np.clip(rgb.astype(np.float64) / scale, 0.0, 1.0)).astype(np.float32)
+
+
+# --------------------------------------------------------------------------------------------
+# Per frame: upload and refit
+# --------------------------------------------------------------------------------------------
+
+@ti.kernel
+def set_topology(s: ti.template(), faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 order: ti.types.ndarray(dtype=ti.i32, ndim=1), right: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 first: ti.types.ndarray(dtype=ti.i32, ndim=1), count: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    s.n_faces[None] = order.shape[0]
+    s.n_nodes[None] = right.shape[0]
+    for f in range(order.shape[0]):
+        s.tri[f] = ti.math.ivec3(faces[3 * f], faces[3 * f + 1], faces[3 * f + 2])
+        g = order[f]
+        s.leaf_tri[f] = ti.math.ivec3(faces[3 * g], faces[3 * g + 1], faces[3 * g + 2])
+        s.face_id[f] = g
+    for n in range(right.shape[0]):
+        s.right[n], s.first[n], s.count[n] = right[n], first[n], count[n]
+
+
+@ti.kernel
+def upload(s: ti.template(), verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
+           uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1)):
+    """Vertices, smooth normals (area weighted), the volume and from it the absorption coefficient."""
+    for k in range(N_UNIFORMS):
+        s.u[k] = uniforms[k]
+    n_verts = verts.shape[0] // 3
+    for v in range(n_verts):
+        s.pos[v] = ti.math.vec3(verts[3 * v], verts[3 * v + 1], verts[3 * v + 2])
+        s.normal[v] = ti.math.vec3(0.0)
+    s.volume[None] = 0.0
+    # Serial: the float sums run in one fixed order, so the same mesh gives the same bytes.
+    ti.loop_config(serialize=True)
+    for f in range(s.n_faces[None]):
+        a, b, c = s.pos[s.tri[f][0]], s.pos[s.tri[f][1]], s.pos[s.tri[f][2]]
+        n = (b - a).cross(c - a)          # twice the area along the normal: area weights for free
+        for m in ti.static(range(3)):
+            s.normal[s.tri[f][m]] += n
+        s.volume[None] += a.dot(b.cross(c)) / 6.0     # signed tetrahedra from the origin
+    # Outward normals even for a mesh wound inside out (negative volume).
+    orient = 1.0 if s.volume[None] >= 0 else -1.0
+    s.orient[None] = orient
+    # Beer-Lambert: tint is what is left after one radius (of the sphere of the drop's volume).
+    radius = ti.max(ti.pow(3.0 * ti.abs(s.volume[None]) / (4.0 * math.pi), 1.0 / 3.0), 1e-30)
+    tint = ti.math.vec3(s.u[U_TINT], s.u[U_TINT + 1], s.u[U_TINT + 2])
+    s.sigma[None] = -ti.log(ti.max(tint, 1e-6)) / radius
+    for v in range(n_verts):
+        s.normal[v] = unit(s.normal[v]) * orient
+
+
+@ti.kernel
+def refit(s: ti.template()):
+    """The triangles in leaf order (as Moller-Trumbore wants them), then every box bottom-up."""
+    for k in range(s.n_faces[None]):
+        i, j, l = s.leaf_tri[k]
+        s.v0[k] = s.pos[i]
+        s.e1[k] = s.pos[j] - s.pos[i]
+        s.e2[k] = s.pos[l] - s.pos[i]
+    # Children sit after their parent, so one serial pass from the last node to the root meets
+    # both children of a node before the node itself.
+    ti.loop_config(serialize=True)
+    for r in range(s.n_nodes[None]):
+        node = s.n_nodes[None] - 1 - r
+        lo, hi = ti.math.vec3(INF), ti.math.vec3(-INF)
+        if s.count[node] > 0:
+            for k in range(s.first[node], s.first[node] + s.count[node]):
+                for m in ti.static(range(3)):
+                    p = s.pos[s.leaf_tri[k][m]]
+                    lo, hi = ti.min(lo, p), ti.max(hi, p)
+            # Pad a little, so float rounding in the slab test never hides a triangle at a box face.
+            pad = BOX_PAD * ((hi - lo).max() + ti.max(ti.abs(lo), ti.abs(hi)).max())
+            lo, hi = lo - pad, hi + pad
+        else:
+            a, b = node + 1, s.right[node]
+            lo, hi = ti.min(s.lo[a], s.lo[b]), ti.max(s.hi[a], s.hi[b])
+        s.lo[node], s.hi[node] = lo, hi
+
+
+# --------------------------------------------------------------------------------------------
+# Intersection
+# --------------------------------------------------------------------------------------------
+
+@ti.func
+def vec3_at(u: ti.template(), k: ti.template()):
+    return ti.math.vec3(u[k], u[k + 1], u[k + 2])
+
+
+@ti.func
+def enter(s: ti.template(), node, o, inv_d):
+    """Where the ray o + t d enters the node's box (t >= 0, slab test); INF if it misses."""
+    t0 = (s.lo[node] - o) * inv_d
+    t1 = (s.hi[node] - o) * inv_d
+    near = ti.max(ti.min(t0, t1).max(), 0.0)
+    far = ti.max(t0, t1).min() * ROBUST
+    return near if near <= far else INF
+
+
+@ti.func
+def intersect(s: ti.template(), k, o, d):
+    """Moller-Trumbore: t, u, v with o + t d = v0 + u e1 + v e2 (t = INF on a miss). Either side counts:
+    rays inside the drop hit it from within."""
+    t, u, v = INF, 0.0, 0.0
+    p = d.cross(s.e2[k])
+    det = s.e1[k].dot(p)
+    if det != 0:
+        inv = 1.0 / det
+        a = o - s.v0[k]
+        u = a.dot(p) * inv
+        q = a.cross(s.e1[k])
+        v = d.dot(q) * inv
+        if u >= 0 and v >= 0 and u + v <= 1:
+            t_hit = s.e2[k].dot(q) * inv
+            if t_hit > 0:
+                t = t_hit
+    return Hit(t=t, u=u, v=v, k=-1)
+
+
+@ti.func
+def closest(s: ti.template(), o, d):
+    """The nearest hit along o + t d, ties to the lowest face id (so any tree over the same triangles
+    finds the same hit). Depth first through the BVH, nearer child first."""
+    best = Hit(t=INF, u=0.0, v=0.0, k=-1)
+    inv_d = 1.0 / ti.select(ti.abs(d) > 1e-20, d, 1e-20)
+    todo = ti.Vector([0] * STACK, ti.i32)
+    todo_t = ti.Vector([0.0] * STACK, ti.f32)      # entry distance, to skip nodes a later hit beat
+    n = 0
+    if s.n_nodes[None] > 0:
+        t_root = enter(s, 0, o, inv_d)
+        if t_root < INF:
+            todo_t[0] = t_root
+            n = 1
+    while n > 0:
+        n -= 1
+        node = todo[n]
+        if todo_t[n] <= best.t:
+            if s.count[node] > 0:
+                for k in range(s.first[node], s.first[node] + s.count[node]):
+                    h = intersect(s, k, o, d)
+                    tie = h.t == best.t and h.t < INF and s.face_id[k] < s.face_id[ti.max(best.k, 0)]
+                    if h.t < best.t or tie:
+                        best = Hit(t=h.t, u=h.u, v=h.v, k=k)
+            else:
+                a, b = node + 1, s.right[node]
+                ta, tb = enter(s, a, o, inv_d), enter(s, b, o, inv_d)
+                near, far, t_near, t_far = a, b, ta, tb
+                if tb < ta:
+                    near, far, t_near, t_far = b, a, tb, ta
+                if t_far <= best.t:         # far child first: the near one is popped next
+                    todo[n], todo_t[n] = far, t_far
+                    n += 1
+                if t_near <= best.t:
+                    todo[n], todo_t[n] = near, t_near
+                    n += 1
+    return best
+
+
+# --------------------------------------------------------------------------------------------
+# Shading: surface events and the backdrop
+# --------------------------------------------------------------------------------------------
+
+@ti.func
+def fresnel(cos_i, cos_t, eta):
+    """Unpolarised Fresnel reflectance; eta = n_incident / n_transmitted (exactly 0 when eta = 1)."""
+    rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
+    rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
+    return 0.5 * (rs * rs + rp * rp)
+
+
+@ti.func
+def sky(s: ti.template(), d):
+    """A gradient sky over a darker ground; the horizon runs through the middle of the view."""
+    y = d.dot(vec3_at(s.u, U_UP)) * ti.rsqrt(vec3_at(s.u, U_UP).norm_sqr())
+    c = ti.math.mix(ti.math.vec3(*HORIZON), ti.math.vec3(*ZENITH), ti.sqrt(ti.max(y, 0.0)))
+    if y < 0:
+        c = ti.math.mix(ti.math.vec3(*GROUND_NEAR), ti.math.vec3(*GROUND_FAR), ti.sqrt(-y))
+    return c
+
+
+@ti.func
+def mirrored(a):
+    """Mirror-repeat a coordinate into [0, 1]: the image tiles with no seams."""
+    m = a - 2.0 * ti.floor(a * 0.5)
+    return 1.0 - ti.abs(1.0 - m)
+
+
+@ti.func
+def texture(s: ti.template(), img: ti.template(), x, y):
+    """Bilinear lookup; the image covers the view at the plane (x, y in units of its half height)."""
+    u = mirrored((x / s.u[U_IMG] + 1.0) * 0.5) * img.cols - 0.5
+    v = mirrored((1.0 - y / s.u[U_IMG + 1]) * 0.5) * img.rows - 0.5
+    c0 = ti.math.clamp(ti.cast(ti.floor(u), ti.i32), 0, img.cols - 1)
+    r0 = ti.math.clamp(ti.cast(ti.floor(v), ti.i32), 0, img.rows - 1)
+    c1, r1 = ti.min(c0 + 1, img.cols - 1), ti.min(r0 + 1, img.rows - 1)
+    fu, fv = ti.math.clamp(u - ti.floor(u), 0.0, 1.0), ti.math.clamp(v - ti.floor(v), 0.0, 1.0)
+    top = ti.math.mix(img.texels[r0, c0], img.texels[r0, c1], fu)
+    bottom = ti.math.mix(img.texels[r1, c0], img.texels[r1, c1], fu)
+    return ti.math.mix(top, bottom, fv)
+
+
+@ti.func
+def backdrop(s: ti.template(), img: ti.template(), o, d, mode: ti.template()):
+    """What a ray that leaves the drop sees: the sky (by direction alone), or a plane behind the drop
+    facing the camera; rays that never reach the plane see its mean colour."""
+    c = ti.math.vec3(0.0)
+    if ti.static(mode == SKY):
+        c = sky(s, d)
+    else:
+        c = vec3_at(s.u, U_MEAN)
+        fwd = vec3_at(s.u, U_FWD)
+        towards = d.dot(fwd)
+        if towards > 1e-6:
+            p = o + (vec3_at(s.u, U_PLANE) - o).dot(fwd) / towards * d
+            rel = p - vec3_at(s.u, U_PLANE)
+            x, y = rel.dot(vec3_at(s.u, U_PX)), rel.dot(vec3_at(s.u, U_PY))
+            if ti.static(mode == CHECKER):
+                cell = ti.floor(x * CHECKS) + ti.floor(y * CHECKS)
+                c = ti.math.vec3(*CHECKER_COLOURS[0])
+                if cell - 2.0 * ti.floor(cell * 0.5) > 0.5:
+                    c = ti.math.vec3(*CHECKER_COLOURS[1])
+            elif ti.static(mode == SPLIT):
+                c = ti.math.vec3(*SPLIT_COLOURS[0]) if x < 0 else ti.math.vec3(*SPLIT_COLOURS[1])
+            else:
+                c = texture(s, img, x, y)
+    return c
+
+
+@ti.func
+def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(), bounces):
+    """Light arriving at `eye` from direction -`view`: the ray tree of reflections and refractions, depth first
+    on a fixed stack. Each surface event splits a ray's weight into Fresnel's R (reflected) and 1 - R
+    (refracted); inside the drop a ray loses exp(-sigma * length); a ray that misses the drop adds its
+    weight times the backdrop. A path ends after `bounces` events or once its weight is negligible."""
+    colour = ti.math.vec3(0.0)
+    face = -1
+    ro = ti.Matrix.zero(ti.f32, RAYS, 3)
+    rd = ti.Matrix.zero(ti.f32, RAYS, 3)
+    rw = ti.Matrix.zero(ti.f32, RAYS, 3)
+    depth = ti.Vector([0] * RAYS, ti.i32)
+    for m in ti.static(range(3)):
+        ro[0, m], rd[0, m], rw[0, m] = eye[m], view[m], 1.0
+    n = 1
+    ior, offset = s.u[U_IOR], s.u[U_OFFSET]
+    while n > 0:
+        n -= 1
+        o = ti.math.vec3(ro[n, 0], ro[n, 1], ro[n, 2])
+        d = ti.math.vec3(rd[n, 0], rd[n, 1], rd[n, 2])
+        w = ti.math.vec3(rw[n, 0], rw[n, 1], rw[n, 2])
+        level = depth[n]
+        h = closest(s, o, d)
+        if level == 0 and h.k >= 0:
+            face = s.face_id[h.k]
+        if h.k < 0:
+            colour += w * backdrop(s, img, o, d, mode)
+        elif level < bounces:
+            k = h.k
+            i, j, l = s.leaf_tri[k]
+            p = s.v0[k] + h.u * s.e1[k] + h.v * s.e2[k]
+            ng = unit(s.e1[k].cross(s.e2[k])) * s.orient[None]            # outward, geometric
+            ns = unit((1.0 - h.u - h.v) * s.normal[i] + h.u * s.normal[j] + h.v * s.normal[l])
+            inside = d.dot(ng) > 0
+            if inside:
+                w *= ti.exp(-s.sigma[None] * h.t)                           # Beer-Lambert
+            # The normal facing the ray (the geometric one where the smooth one turns away).
+            nf = -ns if inside else ns
+            if d.dot(nf) >= 0:
+                nf = -ng if inside else ng
+            eta = ior if inside else 1.0 / ior                             # n_from / n_to
+            cos_i = -d.dot(nf)
+            sin2_t = eta * eta * (1.0 - cos_i * cos_i)                     # Snell
+            r = 1.0                                                        # total internal reflection
+            t_dir = d
+            if sin2_t < 1.0:
+                cos_t = ti.sqrt(1.0 - sin2_t)
+                r = fresnel(cos_i, cos_t, eta)
+                t_dir = unit(eta * d + (eta * cos_i - cos_t) * nf)
+            r_dir = unit(d + 2.0 * cos_i * nf)
+            for branch in ti.static(range(2)):
+                bw, bo, bd = w * (1.0 - r), p - offset * nf, t_dir     # refracted: through the surface
+                if ti.static(branch == 1):
+                    bw, bo, bd = w * r, p + offset * nf, r_dir         # reflected: back off it
+                if bw.max() >= MIN_WEIGHT and n < RAYS:
+                    for m in ti.static(range(3)):
+                        ro[n, m], rd[n, m], rw[n, m] = bo[m], bd[m], bw[m]
+                    depth[n] = level + 1
+                    n += 1
+    return Light(colour=colour, face=face)
+
+
+@ti.func
+def primary(s: ti.template(), px, py):
+    """The direction through the centre of ssaa sample (px, py): the rasteriser's projection inverted."""
+    sw, sh = ti.static(float(s.width * s.ssaa), float(s.height * s.ssaa))
+    ndc_x = (px + 0.5) / sw * 2.0 - 1.0
+    ndc_y = 1.0 - (py + 0.5) / sh * 2.0                # row 0 at the top
+    return unit(vec3_at(s.u, U_FWD) + ndc_x * vec3_at(s.u, U_RIGHT) + ndc_y * vec3_at(s.u, U_UP))
+
+
+@ti.kernel
+def trace(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1),
+          y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
+    """Rows y0..y1 of the (H, W, 3) image `out` (flattened): ssaa box filter in linear light, then gamma."""
+    ss = ti.static(s.ssaa)
+    for y, x in ti.ndrange((y0, y1), s.width):
+        c = ti.math.vec3(0.0)
+        for sy, sx in ti.ndrange(ss, ss):
+            px, py = x * ss + sx, y * ss + sy
+            light = radiance(s, img, vec3_at(s.u, U_EYE), primary(s, px, py), mode, bounces)
+            s.ids[py, px] = light.face
+            c += light.colour
+        q = ti.math.clamp(c * (1.0 / (ss * ss)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
+        for ch in ti.static(range(3)):
+            out[(y * s.width + x) * 3 + ch] = ti.u8(s.lut[ti.i32(q[ch])])
+
+
+@ti.kernel
+def hits(s: ti.template(), o: ti.types.ndarray(dtype=ti.f32, ndim=1), d: ti.types.ndarray(dtype=ti.f32, ndim=1),
+         face: ti.types.ndarray(dtype=ti.i32, ndim=1), t: ti.types.ndarray(dtype=ti.f32, ndim=1)):
+    for r in range(face.shape[0]):
+        h = closest(s, ti.math.vec3(o[3 * r], o[3 * r + 1], o[3 * r + 2]),
+                    ti.math.vec3(d[3 * r], d[3 * r + 1], d[3 * r + 2]))
+        face[r] = s.face_id[ti.max(h.k, 0)] if h.k >= 0 else -1
+        t[r] = h.t
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
+def check_options(ior, tint, bounces, backdrop, environment):
+    """BadInput for a bad glass option; returns them cleaned: (ior, linear tint, bounces, mode, environment)."""
+    if isinstance(ior, bool) or not isinstance(ior, (int, float, np.number)) or not math.isfinite(ior) or ior <= 0:
+        raise BadInput(f"ior: expected a positive finite number (water 1.33), got {ior!r}")
+    tint = _to_linear(_check_colour("tint", tint, allow_pair=False)[0])
+    if isinstance(bounces, bool) or not isinstance(bounces, (int, np.integer)) or not 1 <= bounces <= 64:
+        raise BadInput(f"bounces: expected an integer in 1..64, got {bounces!r}")
+    if backdrop not in BACKDROPS:
+        raise BadInput(f"backdrop: expected one of {', '.join(BACKDROPS)}, got {backdrop!r}")
+    if backdrop == "image":
+        if not environment:
+            raise BadInput("environment: backdrop 'image' needs an image file")
+        if not os.path.isfile(environment):
+            raise BadInput(f"environment: image file not found: {environment}")
+    return float(ior), tint, int(bounces), BACKDROPS.index(backdrop), environment
+
+
+class Glass:
+    """A ray tracer of one image size; keeps its BVH between frames and refits it while the faces
+    stay the same. `close()` (or a with block) frees its fields."""
+
+    def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None):
+        if current_arch() is None:     # never restart a Taichi someone else started
+            init("cpu")
+        self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
+        max_triangles = max(int(max_triangles), 1)
+        max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
+        self._scene = _Scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._faces = None            # the topology the BVH was built for
+        self._image, self._image_key = _Image(np.zeros((1, 1, 3), np.float32)), None
+        self.builds = 0               # BVH builds so far (refits are not counted)
+        self.depth = 0
+
+    def _reserve(self, n_vertices, n_faces):
+        s = self._scene
+        if n_vertices <= s.max_vertices and n_faces <= s.max_triangles:
+            return
+        max_vertices, max_triangles = max(n_vertices, s.max_vertices * 3 // 2), max(n_faces, s.max_triangles * 3 // 2)
+        s.destroy()
+        self._scene, self._faces = None, None
+        self._scene = _Scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+
+    def update(self, vertices, faces, uniforms=None):
+        """Load a frame's mesh: build the BVH for new faces, else refit it to the moved vertices."""
+        if self._scene is None:
+            raise BadInput("renderer: already closed")
+        v, f = _check_mesh(vertices, faces)
+        self._reserve(max(len(v), 1), max(len(f), 1))
+        s = self._scene
+        if self._faces is None or not np.array_equal(self._faces, f):
+            bvh = build_bvh(v, f)
+            set_topology(s, f.reshape(-1), bvh["order"], bvh["right"], bvh["first"], bvh["count"])
+            self._faces, self.depth = f.copy(), bvh["depth"]
+            self.builds += 1
+        if uniforms is None:
+            uniforms = np.zeros(N_UNIFORMS, np.float32)
+            uniforms[U_TINT:U_TINT + 3] = 1.0
+        upload(s, (v if len(v) else np.zeros((1, 3), np.float32)).reshape(-1), uniforms)
+        refit(s)
+
+    def render(self, vertices, faces, camera=None, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
+               backdrop="checker", environment=None, progress=False) -> np.ndarray:
+        """Ray-trace one frame; returns a new uint8 array (height, width, 3). progress: a tqdm bar on
+        stderr (None: only for a frame of PROGRESS_SAMPLES samples or more)."""
+        if self._scene is None:
+            raise BadInput("renderer: already closed")
+        ior, tint, bounces, mode, environment = check_options(ior, tint, bounces, backdrop, environment)
+        if camera is not None and not isinstance(camera, Camera):
+            raise BadInput(f"camera: expected a tifluid.render.Camera or None, got {type(camera).__name__}")
+        v, f = _check_mesh(vertices, faces)
+        camera = _fitted(camera, v, self.width / self.height)
+        img = self._environment(environment) if mode == IMAGE else self._image
+        self.update(v, f, self._uniforms(camera, ior, tint, mode, img))
+
+        image = np.empty((self.height, self.width, 3), dtype=np.uint8)
+        if progress is None:
+            progress = self.width * self.height * self.ssaa ** 2 >= PROGRESS_SAMPLES
+        flat = image.reshape(-1)
+        if not progress:
+            trace(self._scene, img, flat, 0, self.height, mode, bounces)
+            return image
+        from tqdm import tqdm
+
+        band = max(1, -(-self.height // 50))     # about 50 launches: the bar moves, the launches cost nothing
+        with tqdm(total=self.height, unit="row", file=sys.stderr, leave=False, desc="glass") as bar:
+            for y0 in range(0, self.height, band):
+                y1 = min(y0 + band, self.height)
+                trace(self._scene, img, flat, y0, y1, mode, bounces)
+                bar.update(y1 - y0)
+        return image
+
+    def _uniforms(self, camera, ior, tint, mode, img) -> np.ndarray:
+        eye, right, up, forward = camera._look()
+        aspect = self.width / self.height
+        tan_half = math.tan(math.radians(camera.fov) / 2)
+        distance = camera._distance()
+        # The backdrop plane faces the camera; x, y on it in units of the view's half height there.
+        half_height = tan_half * distance * (1.0 + PLANE_BEHIND)
+        plane = np.asarray(camera.target, np.float64) + forward * distance * PLANE_BEHIND
+        mean = {CHECKER: (CHECKER_COLOURS[0] + CHECKER_COLOURS[1]) / 2, SKY: HORIZON,
+                SPLIT: (SPLIT_COLOURS[0] + SPLIT_COLOURS[1]) / 2, IMAGE: img.mean}[mode]
+        # The image covers the view: its half extents (in half heights) fit the frame's aspect.
+        img_aspect = img.cols / img.rows
+        img_half_height = max(1.0, aspect / img_aspect)
+        return np.concatenate([
+            eye, right * aspect * tan_half, up * tan_half, forward, plane, right / half_height,
+            up / half_height, tint, mean, [ior, OFFSET * distance, img_half_height * img_aspect, img_half_height],
+        ]).astype(np.float32)
+
+    def _environment(self, path):
+        """The image for backdrop 'image', loaded once per file (and again when the file changes)."""
+        st = os.stat(path)
+        key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
+        if key != self._image_key:
+            rgb = load_image(path)
+            self._image.destroy()
+            self._image, self._image_key = _Image(rgb), key
+        return self._image
+
+    def first_hits(self, origins, directions):
+        """Closest hits of rays on the current mesh (the last `update` or `render`): the face index
+        (-1 for a miss) and t (o + t d, inf for a miss) per ray, by the tracer's own BVH traversal."""
+        if self._scene is None:
+            raise BadInput("renderer: already closed")
+        o = np.ascontiguousarray(origins, np.float32).reshape(-1, 3)
+        d = np.ascontiguousarray(directions, np.float32).reshape(-1, 3)
+        if o.shape != d.shape:
+            raise BadInput(f"first_hits: expected as many origins as directions, got {len(o)} and {len(d)}")
+        face, t = np.empty(len(o), np.int32), np.empty(len(o), np.float32)
+        if len(o):
+            hits(self._scene, o.reshape(-1), d.reshape(-1), face, t)
+        t[face < 0] = np.inf
+        return face, t
+
+    def triangle_ids(self) -> np.ndarray:
+        """Face hit first by each ssaa sample's primary ray in the last frame, int64 (H*ssaa, W*ssaa); -1: none."""
+        if self._scene is None:
+            raise BadInput("renderer: already closed")
+        return self._scene.ids.to_numpy().astype(np.int64)
+
+    def close(self):
+        if self._scene is not None:
+            self._scene.destroy()
+            self._image.destroy()
+            self._scene = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+
+# --------------------------------------------------------------------------------------------
+# Benchmark
+# --------------------------------------------------------------------------------------------
+
+def benchmark(meshes_, size=300, ssaa=1, repeat=20, warmup=3, **options) -> list:
+    """ms per glass frame (median after warm-up, upload and refit included) for each (name, vertices, faces).
+    Each frame moves the vertices a little, so the refit does real work."""
+    rows = []
+    for name, v, f in meshes_:
+        v = np.asarray(v, np.float64)
+        frames = [v * (1.0 + 0.03 * np.sin(3.0 * v[:, [2]] + 0.7 * k)) for k in range(8)]
+        camera = Camera.framing(v, margin=1.35)
+        with Glass(size, size, ssaa=ssaa, max_triangles=len(f)) as g:
+            times = []
+            for k in range(warmup + repeat):
+                t0 = time.perf_counter()
+                g.render(frames[k % len(frames)], f, camera, **options)
+                times.append(time.perf_counter() - t0)
+            rows.append({"mesh": name, "vertices": len(v), "triangles": len(f), "size": f"{size}x{size}",
+                         "ssaa": ssaa, "ms_per_frame": 1e3 * statistics.median(times[warmup:]),
+                         "bvh_depth": g.depth, "threads": threads(), "load": os.getloadavg()[0]})
+    return rows
+
+
+def bench_rows(quick: bool = False) -> list:
+    """The glass rows of `tifluid bench`: the paper's mesh, a 1280-triangle icosphere, a 10k-vertex one."""
+    from tifluid import meshes
+
+    cases = [("octasphere(3)", *meshes.octasphere(3)), ("icosphere(3)", *meshes.icosphere(3)),
+             ("icosphere(5)", *meshes.icosphere(5))]
+    return benchmark(cases, repeat=5 if quick else 30, warmup=2 if quick else 5)

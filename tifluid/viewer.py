@@ -1,0 +1,554 @@
+"""`tifluid view`: tune a droplet live in a window, then save exactly that as a preset.
+
+The window is Taichi's classic `ti.GUI` (plain X11, no Vulkan) showing the image of the same
+offscreen rasteriser `tifluid run` uses, while the simulation steps: one step and one render
+per frame, capped at the GUI's 60 frames per second. The panel on the right has the sliders
+and a status block (step, fps, pole ratio and sphericity, refreshed every 10 frames).
+
+Controls:
+    space  pause / resume            mouse drag  orbit (azimuth, elevation)
+    r      reset to the start        wheel       zoom (camera distance)
+    p      poke: a random smooth bump (numpy Generator seeded by run.seed)
+    c      cycle shading             w           wireframe on / off
+    s      save the settings as out/view-NNN.toml
+    o      save, and print the `tifluid run` command that renders it offline (stdout)
+    Esc    quit
+    sliders: sigma, mu, radius (normalised forces) or kg, ke, maxdisp (raw forces)
+
+Reproduction: a slider change restarts the droplet from its starting mesh at step 0 with the
+new constants (it takes effect at once; a slider being dragged applies when the mouse button
+is let go). So the window always shows the run of its current settings from step 0, and the
+saved preset (constants, mesh, camera, shading, run.steps = steps since the last restart)
+makes `tifluid run` reproduce the window's state exactly. A poke is not recorded: saving
+after one (before `r`) warns on stderr.
+
+`--script FILE` drives a session from a text file, one command a line, run by this loop
+itself (`#` starts a comment):
+
+    wait N            let N frames pass (N steps unless paused)
+    key K             as if K were pressed: space r p c w s o escape
+    drag DX DY        as if the mouse dragged DX, DY pixels (y down)
+    wheel N           N wheel notches (positive zooms in)
+    set NAME VALUE    move a slider (sigma, mu, radius or kg, ke, maxdisp)
+    screenshot FILE   save this frame's window as a PNG
+    state FILE        write the state (step, metrics, constants, camera) as JSON
+    quit
+
+A script that ends without `quit` leaves the window to the user.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import os
+import re
+import shlex
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from . import fileio, presets, runner
+from .errors import BadInput, Diverged, TifluidError
+from .presets import Preset
+
+PANEL = 200  # px right of the image: ti.GUI draws its sliders in the window's top-right 200 px
+SLIDER_HEIGHT = 40  # px per ti.GUI slider
+MIN_HEIGHT = 300  # the panel needs this much even for a small image
+METRICS_EVERY = 10  # frames between shape metrics (they cost more than a 258-vertex step)
+ORBIT_DEG_PER_PX = 0.4
+ZOOM_PER_NOTCH = 0.9
+NORMALISED_SLIDERS = {"sigma": (0.005, 0.15, 0.001), "mu": (0.01, 1.0, 0.01), "radius": (0.1, 3.0, 0.05)}
+RAW_SLIDERS = ("kg", "ke", "maxdisp")  # ranges follow the preset's values: see `slider_specs`
+KEYS = {"space": " ", "r": "r", "p": "p", "c": "c", "w": "w", "s": "s", "o": "o", "escape": "Escape"}
+COMMANDS = ("wait", "key", "drag", "wheel", "set", "screenshot", "state", "quit")
+
+
+# --------------------------------------------------------------------------------------------
+# The session: simulation, camera and settings (no window, so `measure_fps` runs it headless)
+# --------------------------------------------------------------------------------------------
+
+class Viewer:
+    def __init__(self, preset: Preset, out: Path):
+        from . import render
+
+        self.preset = copy.deepcopy(preset)  # the live settings; saving writes this
+        self.out = Path(out)
+        self.rng = np.random.default_rng(preset.run.seed)
+        self.start, self.faces = runner.build_mesh(self.preset)
+        self.sim = runner.build_simulation(self.preset, self.start, self.faces)
+        self.camera = runner.camera_for(self.preset, self.start)
+        r = self.preset.render
+        self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
+        self.style = runner.render_style(self.preset)
+        self.paused = self.poked = False
+        self.diverged: str | None = None
+        self.frame = 0
+        self.metrics = self.measure()
+
+    def advance(self) -> np.ndarray:
+        """One frame: a step (unless paused), the image, and every few frames the metrics."""
+        if not (self.paused or self.diverged):
+            try:
+                self.sim.step()
+            except Diverged as exc:
+                self.diverged = str(exc)
+                print(f"tifluid view: {exc}; press r to reset", file=sys.stderr)
+        image = self.renderer.render(self.sim.vertices, self.faces, self.camera, **self.style)
+        self.frame += 1
+        if self.frame % METRICS_EVERY == 0:
+            self.metrics = self.measure()
+        return image
+
+    def measure(self) -> dict:
+        from .metrics import shape_metrics
+
+        return shape_metrics(self.sim.vertices, self.faces, edges=self.sim.edges)
+
+    # --- what the keys and sliders do ---
+
+    def reset(self) -> None:
+        """Back to the starting mesh at step 0 (a diverged Simulation keeps its error flag: rebuild it)."""
+        if self.diverged:
+            self.rebuild()
+        else:
+            self.sim.set_vertices(self.start)
+            self.sim.step_count = 0
+        self.poked, self.diverged = False, None
+        self.metrics = self.measure()
+
+    def rebuild(self) -> None:
+        self.sim.close()
+        self.diverged = None
+        self.start, self.faces = runner.build_mesh(self.preset)
+        self.sim = runner.build_simulation(self.preset, self.start, self.faces)
+        self.camera.target = runner.camera_for(self.preset, self.start).target
+
+    def set_param(self, name: str, value: float) -> None:
+        """A physical slider: new constants from the start (see the module docstring)."""
+        if name == "radius":
+            self.preset.mesh.radius = value
+        else:
+            setattr(self.preset.forces, name, value)
+        c = runner.constants(self.preset, self.start, self.faces)
+        if name == "radius" or self.diverged or c.edge_inv_ke is not None or c.ke != self.sim.ke:
+            self.rebuild()  # a new mesh, ke or per-edge stiffness: built exactly as `tifluid run` builds it
+        else:
+            self.sim.set_constants(kg=c.kg, maxdisp=c.maxdisp)  # plain numbers: the same as a fresh build
+        self.reset()
+
+    def param_names(self) -> tuple:
+        return tuple(NORMALISED_SLIDERS) if self.preset.forces.mode == "normalised" else RAW_SLIDERS
+
+    def param(self, name: str) -> float:
+        from . import model
+
+        f = self.preset.forces
+        if name == "radius":
+            return self.preset.mesh.radius
+        if name == "sigma" and f.sigma is None:
+            return model.default_sigma(self.faces)
+        return getattr(f, name)
+
+    def poke(self) -> None:
+        """A random smooth bump: every vertex moves along its normal by a Gaussian of its distance
+        to a random vertex, up to a third of the radius, in or out."""
+        v = self.sim.vertices
+        size = float(np.linalg.norm(v - v.mean(axis=0), axis=1).mean())
+        centre = v[self.rng.integers(len(v))]
+        height = self.rng.choice((-1.0, 1.0)) * self.rng.uniform(0.15, 0.33) * size
+        bump = height * np.exp(-((v - centre) ** 2).sum(axis=1) / (2 * (0.4 * size) ** 2))
+        self.sim.set_vertices(v + vertex_normals(v, self.faces) * bump[:, None])
+        self.poked = True
+        self.metrics = self.measure()
+
+    def cycle_shading(self) -> None:
+        from .render import SHADINGS
+
+        r = self.preset.render
+        r.shading = SHADINGS[(SHADINGS.index(r.shading) + 1) % len(SHADINGS) if r.shading in SHADINGS else 0]
+        self.style = runner.render_style(self.preset)
+
+    def toggle_wireframe(self) -> None:
+        self.preset.render.wireframe = not self.preset.render.wireframe
+        self.style = runner.render_style(self.preset)
+
+    def orbit(self, dx: float, dy: float) -> None:
+        """Drag by (dx, dy) pixels, y down: right turns the droplet right, down shows its top."""
+        cam = self.camera
+        cam.azimuth = (cam.azimuth - ORBIT_DEG_PER_PX * dx + 180) % 360 - 180
+        cam.elevation = min(89.0, max(-89.0, cam.elevation + ORBIT_DEG_PER_PX * dy))
+
+    def zoom(self, notches: float) -> None:
+        self.camera.distance *= ZOOM_PER_NOTCH ** notches
+
+    # --- saving ---
+
+    def saved_preset(self, name: str) -> Preset:
+        """The live settings as a preset that `tifluid run` reproduces: camera and steps included."""
+        p = copy.deepcopy(self.preset)
+        p.name = name
+        p.description = f"saved by tifluid view from {self.preset.source} ({self.preset.name}) at step {self.sim.step_count}"
+        r, cam = p.render, self.camera
+        r.azimuth, r.elevation, r.distance, r.fov = float(cam.azimuth), float(cam.elevation), float(cam.distance), float(cam.fov)
+        if r.environment:  # the saved file lives in out/: keep the image findable
+            r.environment = str(Path(p.base_dir, r.environment).resolve())
+        p.run.steps = self.sim.step_count
+        return p
+
+    def save(self) -> Path:
+        taken = [int(m.group(1)) for f in self.out.glob("view-*.toml") if (m := re.fullmatch(r"view-(\d+)\.toml", f.name))]
+        path = self.out / f"view-{max(taken, default=0) + 1:03d}.toml"
+        fileio.write_text(path, presets.dumps(self.saved_preset(path.stem)))
+        print(f"tifluid view: saved {path} (step {self.sim.step_count})", file=sys.stderr)
+        if self.poked:
+            print("tifluid view: warning: the droplet was poked since the last reset; the saved preset "
+                  "reproduces the run without the poke", file=sys.stderr)
+        if self.diverged:
+            print("tifluid view: warning: the simulation diverged; `tifluid run` will too", file=sys.stderr)
+        return path
+
+    def state(self) -> dict:
+        cam = self.camera
+        return {"frame": self.frame, "step": self.sim.step_count, "paused": self.paused, "poked": self.poked,
+                "diverged": self.diverged, "metrics": self.measure(),
+                "constants": {"kg": self.sim.kg, "ke": self.sim.ke, "maxdisp": self.sim.maxdisp},
+                "params": {name: self.param(name) for name in self.param_names()},
+                "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation, "distance": cam.distance, "fov": cam.fov},
+                "shading": self.preset.render.shading, "wireframe": self.preset.render.wireframe}
+
+    def close(self) -> None:
+        self.renderer.close()
+        self.sim.close()
+
+
+def vertex_normals(vertices, faces) -> np.ndarray:
+    """Area-weighted unit vertex normals (the meshes are wound outward)."""
+    tri = vertices[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    out = np.zeros_like(vertices)
+    for k in range(3):
+        np.add.at(out, faces[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+
+
+def slider_specs(viewer: Viewer) -> dict:
+    """name -> (min, max, step) of the sliders the preset's force mode has."""
+    if viewer.param_names() == tuple(NORMALISED_SLIDERS):
+        return dict(NORMALISED_SLIDERS)
+    specs = {}
+    for name in RAW_SLIDERS:  # raw constants have no natural scale: 1/100 of the value up to 4x it
+        step = 10.0 ** math.floor(math.log10(viewer.param(name) / 100))
+        specs[name] = (step, round(4 * viewer.param(name), _digits(step)), step)
+    return specs
+
+
+def _digits(step: float) -> int:
+    return max(0, -math.floor(math.log10(step) + 1e-9))
+
+
+# --------------------------------------------------------------------------------------------
+# The window
+# --------------------------------------------------------------------------------------------
+
+class Window:
+    """ti.GUI around a Viewer: events and script in, image and status out."""
+
+    def __init__(self, viewer: Viewer, script: list | None = None, max_frames: int | None = None):
+        from ._ti import ti
+
+        self.ti, self.v = ti, viewer
+        r = viewer.preset.render
+        self.size = (r.width + PANEL, max(r.height, MIN_HEIGHT))
+        try:
+            self.gui = ti.GUI(f"tifluid view: {viewer.preset.name}", res=self.size, background_color=0x262626)
+        except RuntimeError as exc:  # the X check passed but Taichi still could not open a window
+            raise BadInput(f"cannot open a window ({exc}); render headless with `tifluid run`") from None
+        self.canvas = np.full((*self.size, 3), 0x26, np.uint8)  # x-major, y up: what set_image wants
+        self.specs = slider_specs(viewer)  # fixed at the start: raw ranges follow the preset's values
+        self.sliders, self.seen = {}, {}
+        for name, (lo, hi, step) in self.specs.items():
+            self.sliders[name] = self.gui.slider(name, lo, hi, step)
+            self.show_param(name)
+        self.script, self.wait, self.max_frames = list(script or []), 0, max_frames
+        self.drag_from = None
+        self.screenshot: Path | None = None
+        self.quit = False
+        self.fps, self.clock = 0.0, time.perf_counter()
+
+    def loop(self) -> None:
+        while self.gui.running and not self.quit:
+            self.events()           # real keys and mouse
+            self.run_script()       # the script's commands for this frame
+            self.read_sliders()
+            image = self.v.advance()  # one step, one render
+            self.draw(image)
+            self.show()
+            if self.max_frames and self.v.frame >= self.max_frames:
+                break
+
+    # --- input ---
+
+    def events(self) -> None:
+        gui, G = self.gui, self.ti.GUI
+        for e in gui.get_events():
+            x, y = e.pos[0] * self.size[0], (1 - e.pos[1]) * self.size[1]  # pixels, y down
+            if e.key == G.EXIT:
+                self.quit = True
+            elif e.key == G.WHEEL:
+                self.v.zoom(e.delta[1] / 120)
+            elif e.key == G.LMB:  # a press on the panel belongs to the sliders, not the camera
+                self.drag_from = (x, y) if e.type == G.PRESS and x < self.v.preset.render.width else None
+            elif e.type == G.MOTION and self.drag_from:
+                self.v.orbit(x - self.drag_from[0], y - self.drag_from[1])
+                self.drag_from = (x, y)
+            elif e.type == G.PRESS:
+                self.press(e.key)
+
+    def press(self, key: str) -> None:
+        v = self.v
+        if key == " ":
+            v.paused = not v.paused
+        elif key == "r":
+            v.reset()
+        elif key == "p":
+            v.poke()
+        elif key == "c":
+            v.cycle_shading()
+        elif key == "w":
+            v.toggle_wireframe()
+        elif key == "s":
+            v.save()
+        elif key == "o":
+            path = v.save()
+            print(f"tifluid run {shlex.quote(str(path))} --out {shlex.quote(str(path.with_suffix('')))}", flush=True)
+        elif key == self.ti.GUI.ESCAPE:
+            self.quit = True
+
+    def read_sliders(self) -> None:
+        """Apply a slider the user moved, once its mouse button is up (each change restarts the droplet)."""
+        for name, widget in self.sliders.items():
+            raw = widget.value
+            if raw != self.seen[name] and not self.gui.is_pressed(self.ti.GUI.LMB):
+                self.v.set_param(name, round(raw, _digits(self.specs[name][2])))  # the slider is f32: keep the decimal
+                self.show_param(name)
+
+    def show_param(self, name: str) -> None:
+        self.sliders[name].value = self.v.param(name)
+        self.seen[name] = self.sliders[name].value
+
+    def run_script(self) -> None:
+        while self.script and not self.wait and not self.quit:
+            words = self.script.pop(0)[1]
+            command, args = words[0], words[1:]
+            if command == "wait":
+                self.wait = int(args[0])
+            elif command == "key":
+                self.press(KEYS[args[0].lower()])
+            elif command == "drag":
+                self.v.orbit(float(args[0]), float(args[1]))
+            elif command == "wheel":
+                self.v.zoom(float(args[0]))
+            elif command == "set":
+                self.v.set_param(args[0], float(args[1]))
+                self.show_param(args[0])
+            elif command == "screenshot":
+                self.screenshot = Path(args[0])
+            elif command == "state":
+                fileio.write_json(args[0], self.v.state() | {"fps": self.fps})
+            elif command == "quit":
+                self.quit = True
+        if self.wait:
+            self.wait -= 1
+
+    # --- output ---
+
+    def draw(self, image: np.ndarray) -> None:
+        v = self.v
+        h, w = image.shape[:2]
+        self.canvas[:w, self.size[1] - h:] = image.transpose(1, 0, 2)[:, ::-1]  # rows top-down -> x-major, y up
+        self.gui.set_image(self.canvas)
+        if v.frame % METRICS_EVERY == 0:
+            now = time.perf_counter()
+            self.fps, self.clock = METRICS_EVERY / (now - self.clock), now
+        m, r = v.metrics, v.preset.render
+        lines = [f"step {v.sim.step_count}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
+                 f"sphericity {m['sphericity']:.5f}", f"{r.shading}{'  wireframe' if r.wireframe else ''}"]
+        lines += ["PAUSED"] * v.paused + ["poked (s warns)"] * v.poked + ["diverged: press r"] * bool(v.diverged)
+        lines += ["", "space pause  r reset", "p poke  c shading", "w wireframe  s save", "o save + run command",
+                  "drag orbit  wheel zoom"]
+        x0, top = (w + 8) / self.size[0], 1 - (len(self.sliders) * SLIDER_HEIGHT + 10) / self.size[1]
+        for k, line in enumerate(lines):
+            self.gui.text(line, (x0, top - k * 17 / self.size[1]), font_size=14, color=0xE0E0E0)
+
+    def show(self) -> None:
+        if self.screenshot:
+            with fileio.atomic_path(self.screenshot) as tmp:
+                self.gui.show(str(tmp))
+            self.screenshot = None
+        else:
+            self.gui.show()
+
+    def close(self) -> None:
+        self.gui.close()
+
+
+# --------------------------------------------------------------------------------------------
+# Entry points
+# --------------------------------------------------------------------------------------------
+
+def view(preset: Preset, out: Path = Path("out"), script: Path | None = None, fps: bool = False,
+         max_frames: int | None = None) -> int:
+    """`tifluid view`: the window (exit code 0 when closed), or with `fps` the headless fps table."""
+    if fps:
+        print(fps_table(preset, frames=max_frames or 200))
+        return 0
+    commands = parse_script(script) if script else None
+    check_display()
+    viewer = Viewer(preset, out)
+    try:
+        if commands:
+            check_script_values(commands, viewer, script)
+        window = Window(viewer, commands, max_frames)
+        try:
+            window.loop()
+        finally:
+            window.close()
+    finally:
+        viewer.close()
+    return 0
+
+
+def check_display() -> None:
+    """BadInput (one line, exit 2) unless an X server answers: ti.GUI would print C++ errors instead."""
+    import ctypes
+    import ctypes.util
+
+    name = os.environ.get("DISPLAY")
+    hint = "the viewer needs an X11 window; render headless with `tifluid run PRESET` instead"
+    if not name:
+        raise BadInput(f"no display: DISPLAY is not set; {hint}")
+    try:
+        x11 = ctypes.CDLL(ctypes.util.find_library("X11") or "libX11.so.6")
+    except OSError:
+        return  # no Xlib to ask: ti.GUI will tell
+    x11.XOpenDisplay.restype, x11.XOpenDisplay.argtypes = ctypes.c_void_p, [ctypes.c_char_p]
+    x11.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    display = x11.XOpenDisplay(name.encode())
+    if not display:
+        raise BadInput(f"cannot open the X display {name!r}; {hint}")
+    x11.XCloseDisplay(display)
+
+
+def parse_script(path: Path) -> list:
+    """[(line number, words)] of a script; BadInput names the file and line of a bad command."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise BadInput(f"{path}: cannot read the script ({exc})") from None
+    argc = {"wait": 1, "key": 1, "drag": 2, "wheel": 1, "set": 2, "screenshot": 1, "state": 1, "quit": 0}
+    commands = []
+    for number, line in enumerate(text.splitlines(), 1):
+        where = f"{path}:{number}"
+        try:
+            words = shlex.split(line, comments=True)
+        except ValueError as exc:
+            raise BadInput(f"{where}: {exc}") from None
+        if not words:
+            continue
+        command, args = words[0], words[1:]
+        if command not in argc:
+            raise BadInput(f"{where}: unknown command {command!r}; expected one of {', '.join(COMMANDS)}")
+        if len(args) != argc[command]:
+            raise BadInput(f"{where}: {command} takes {argc[command]} argument(s), got {len(args)}")
+        if command == "wait" and not args[0].isdigit():
+            raise BadInput(f"{where}: wait: expected a number of frames, got {args[0]!r}")
+        if command == "key" and args[0].lower() not in KEYS:
+            raise BadInput(f"{where}: key: expected one of {', '.join(KEYS)}, got {args[0]!r}")
+        numbers = {"drag": args, "wheel": args, "set": args[1:]}.get(command, [])
+        for word in numbers:
+            try:
+                float(word)
+            except ValueError:
+                raise BadInput(f"{where}: {command}: expected a number, got {word!r}") from None
+        commands.append((number, words))
+    return commands
+
+
+def check_script_values(commands: list, viewer: Viewer, path: Path) -> None:
+    """`set` names and values against the sliders the preset has."""
+    specs = slider_specs(viewer)
+    for number, words in commands:
+        if words[0] == "set":
+            name, value = words[1], float(words[2])
+            if name not in specs:
+                raise BadInput(f"{path}:{number}: set: expected one of {', '.join(specs)}, got {name!r}")
+            lo, hi, _ = specs[name]
+            if not lo <= value <= hi:
+                raise BadInput(f"{path}:{number}: set {name}: expected a number in [{lo:g}, {hi:g}], got {value:g}")
+
+
+def measure_fps(preset: Preset, frames: int = 200, max_seconds: float = 10.0) -> float:
+    """Frames per second of the viewer's loop without a window: one step and one render per
+    frame, metrics every 10th; stops early after `max_seconds`."""
+    viewer = Viewer(preset, Path("."))
+    try:
+        for _ in range(3):  # compile the kernels first
+            viewer.advance()
+        t0, n = time.perf_counter(), 0
+        while n < frames and (n == 0 or time.perf_counter() - t0 < max_seconds):
+            viewer.advance()
+            n += 1
+        return n / (time.perf_counter() - t0)
+    finally:
+        viewer.close()
+
+
+def fps_table(preset: Preset, frames: int = 200) -> str:
+    """fps of the preset, and of the same settings on icospheres of 2562 and 10242 vertices."""
+    rows = [("preset " + preset.name, preset)]
+    for subdivisions in (4, 5):
+        p = copy.deepcopy(preset)
+        p.mesh.kind, p.mesh.subdivisions = "icosphere", subdivisions
+        rows.append((f"icosphere {subdivisions}", p))
+    r = preset.render
+    lines = [f"{'mesh':<24}{'vertices':>9}{'fps':>9}   ({r.width}x{r.height}, {preset.forces.repulsion} repulsion)"]
+    for label, p in rows:
+        n = len(runner.build_mesh(p)[0])
+        lines.append(f"{label:<24}{n:>9}{measure_fps(p, frames):>9.1f}")
+    return "\n".join(lines)
+
+
+def add_arguments(p) -> None:
+    """The options of `tifluid view` (beside the preset, --out and --set)."""
+    p.add_argument("--script", type=Path, help="run the commands in this file (see `tifluid.viewer`)")
+    p.add_argument("--fps", action="store_true",
+                   help="no window: time frames of step + render and print fps for the preset and icospheres 4, 5")
+    p.add_argument("--frames", type=int, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
+
+
+def main(argv=None) -> int:
+    """`python -m tifluid.viewer PRESET [--out DIR] [--set K=V] [--script F] [--fps] [--frames N]`."""
+    from .cli import _Parser
+
+    parser = _Parser(prog="tifluid view")
+    parser.add_argument("preset")
+    parser.add_argument("--out", type=Path, default=Path("out"))
+    parser.add_argument("--set", dest="overrides", action="append", default=[])
+    add_arguments(parser)
+    try:
+        args = parser.parse_args(argv)
+        preset = presets.load(args.preset, args.overrides)
+        return view(preset, args.out, script=args.script, fps=args.fps, max_frames=args.frames)
+    except TifluidError as exc:
+        print(f"tifluid: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except KeyboardInterrupt:
+        print("tifluid: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())
