@@ -190,7 +190,7 @@ def test_real_keys_pause_save_and_quit(display, tmp_path):
         assert image.shape == (300, 500, 3) and image.std() > 10 and droplet_pixels(image[:, :300]) > 0.9
 
         def key(name, pause=0.5):
-            subprocess.run(["xdotool", "key", "--window", window, name], env=env, check=True)
+            subprocess.run(["xdotool", "key", "--window", window, name], env=env, check=True, capture_output=True)
             time.sleep(pause)
 
         key("space")  # pause: the two saves below see the same step (0.5 s is ~30 frames apart)

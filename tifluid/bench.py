@@ -18,8 +18,8 @@ import numpy as np
 
 from . import fileio, meshes, model
 
-FULL_SIZES = (2562, 10242, 40962, 163842)
-QUICK_SIZES = (2562, 10242)
+FULL_SIZES = (258, 2562, 10242, 40962, 163842)
+QUICK_SIZES = (258, 2562, 10242)
 BH_ONLY_SIZES = (655362,)
 ICO_SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6, 163842: 7, 655362: 8}
 
@@ -38,7 +38,8 @@ def timed(fn, min_seconds=0.3, max_calls=50) -> float:
 
 
 def droplet(n: int):
-    v, f = meshes.icosphere(ICO_SUBDIVISIONS[n])
+    """The paper's octasphere at 258 vertices, else the icosphere with n vertices."""
+    v, f = meshes.octasphere(3) if n == 258 else meshes.icosphere(ICO_SUBDIVISIONS[n])
     return v, f, model.normalised(v, f)
 
 
@@ -51,6 +52,24 @@ def step_ms(n: int, repulsion: str) -> float:
         return 1000 * timed(sim.step)
     finally:
         sim.close()
+
+
+def relaxation_agreement(n: int = 10242, steps: int = 500) -> dict:
+    """Largest relative difference of the final shape metrics, Barnes-Hut against direct."""
+    from .metrics import shape_metrics
+    from .solver import Simulation
+
+    v, f, c = droplet(n)
+    v = v * np.array([1.0, 1.0, 1.3])  # a stretched start, so the relaxation has work to do
+    final = {}
+    for repulsion in ("direct", "barnes-hut"):
+        sim = Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, repulsion=repulsion)
+        sim.step(steps)
+        final[repulsion] = shape_metrics(sim.vertices, f)
+        sim.close()
+    keys = ("sphericity", "axis_ratio", "pole_ratio", "radius_deviation", "edge_cv", "volume")
+    return {"n": n, "steps": steps, "max_rel_diff": max(abs(final["barnes-hut"][k] / final["direct"][k] - 1)
+                                                         for k in keys)}
 
 
 def numpy_step_ms(n: int) -> float:
@@ -151,10 +170,14 @@ def measure(quick: bool = False, log=lambda msg: None) -> dict:
             row["barnes_hut_ms"] = None
         if row["direct_ms"]:
             row["pairs_per_s"] = n * n / (row["direct_ms"] / 1000)
-        if n <= 2562:
+        if n <= 10242:
             row["numpy_ms"] = numpy_step_ms(n)
+        if n <= 2562:
             row.update({f"{k}_ms_per_iter": v for k, v in graph_layout_ms(n).items()})
         result["steps"].append(row)
+    if not quick:
+        log("Barnes-Hut vs direct, 500-step relaxation")
+        result["relaxation"] = relaxation_agreement()
     log("thread scaling")
     result["threads"] = thread_scaling(10242)
     log("raster")
@@ -182,6 +205,10 @@ def table(result: dict) -> str:
                 lines.append(f"{'':>8} {lib} FR 3-D: {r[f'{lib}_ms_per_iter']:.2f} ms/iteration "
                              f"({r[f'{lib}_ms_per_iter'] / r['direct_ms']:.0f}x the direct step)")
     t = result["threads"]
+    if "relaxation" in result:
+        r = result["relaxation"]
+        lines += ["", f"Barnes-Hut vs direct after {r['steps']} steps at N={r['n']}: "
+                      f"final shape metrics differ by at most {r['max_rel_diff']:.1e} (relative)"]
     lines += ["", f"threads at N={t['n']}: 1 thread {t['ms_1_thread']:.2f} ms, {t['threads']} threads "
                   f"{t['ms_all_threads']:.2f} ms: {t['speedup']:.2f}x",
               f"raster, 1280 triangles at 300x300: {result['raster_ms_1280_tris_300px']:.2f} ms/frame",

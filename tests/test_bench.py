@@ -1,0 +1,23 @@
+"""`tifluid bench --quick` prints every row and writes the same figures as JSON."""
+import json
+import subprocess
+import sys
+
+
+def test_quick_bench_prints_every_row(tmp_path):
+    out = tmp_path / "bench.json"
+    proc = subprocess.run([sys.executable, "-m", "tifluid", "bench", "--quick", "--json", str(out)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    text = proc.stdout
+    for needle in ("2562", "10242", "direct ms", "BH ms", "pairs/s", "numpy ms", "threads at N=10242",
+                   "raster, 1280 triangles", "paper preset end to end"):
+        assert needle in text, needle
+    result = json.loads(out.read_text())
+    sizes = {row["n"]: row for row in result["steps"]}
+    assert set(sizes) == {258, 2562, 10242}
+    for row in sizes.values():
+        assert row["direct_ms"] > 0 and row["barnes_hut_ms"] > 0 and row["pairs_per_s"] > 0
+    assert all(row["numpy_ms"] > 0 for row in sizes.values())
+    assert result["threads"]["ms_1_thread"] > 0 and result["paper_run_s"] > 0
+    assert "bench:" not in text  # progress lines go to stderr
