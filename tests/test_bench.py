@@ -20,4 +20,4 @@ def test_quick_bench_prints_every_row(tmp_path):
         assert row["direct_ms"] > 0 and row["barnes_hut_ms"] > 0 and row["pairs_per_s"] > 0
     assert all(row["numpy_ms"] > 0 for row in sizes.values())
     assert result["threads"]["ms_1_thread"] > 0 and result["paper_run_s"] > 0
-    assert "bench:" not in text  # progress lines go to stderr
+    assert "bench: step" not in text and "bench: step" in proc.stderr  # progress goes to stderr

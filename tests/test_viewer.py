@@ -179,12 +179,14 @@ def test_real_keys_pause_save_and_quit(display, tmp_path):
     try:
         deadline = time.time() + 60
         while not (tmp_path / "ready.json").exists():
-            assert proc.poll() is None and time.time() < deadline, proc.stderr.read() if proc.poll() is not None else "timeout"
+            assert proc.poll() is None, proc.stderr.read()
+            assert time.time() < deadline, "the viewer did not reach its first state in 60 s"
             time.sleep(0.1)
         env = dict(os.environ, DISPLAY=display)
         window = subprocess.run(["xdotool", "search", "--name", "tifluid view: paper"], env=env,
                                 capture_output=True, text=True, check=True).stdout.split()[0]
-        image = read_xwd(subprocess.run(["xwd", "-silent", "-id", window], env=env, capture_output=True, check=True).stdout)
+        xwd = subprocess.run(["xwd", "-silent", "-id", window], env=env, capture_output=True, check=True)
+        image = read_xwd(xwd.stdout)
         border = (image.shape[1] - 500) // 2  # xwd includes the window's X border
         image = image[border:border + 300, border:border + 500]
         assert image.shape == (300, 500, 3) and image.std() > 10 and droplet_pixels(image[:, :300]) > 0.9

@@ -34,7 +34,8 @@ itself (`#` starts a comment):
     state FILE        write the state (step, metrics, constants, camera) as JSON
     quit
 
-A script that ends without `quit` leaves the window to the user.
+Commands run at the start of a frame, before its step. A script that ends without `quit`
+leaves the window to the user.
 """
 from __future__ import annotations
 
@@ -70,6 +71,8 @@ COMMANDS = ("wait", "key", "drag", "wheel", "set", "screenshot", "state", "quit"
 # --------------------------------------------------------------------------------------------
 
 class Viewer:
+    """One droplet being tuned: its Simulation, Renderer, camera and the live preset."""
+
     def __init__(self, preset: Preset, out: Path):
         from . import render
 
@@ -131,11 +134,12 @@ class Viewer:
             self.preset.mesh.radius = value
         else:
             setattr(self.preset.forces, name, value)
-        c = runner.constants(self.preset, self.start, self.faces)
-        if name == "radius" or self.diverged or c.edge_inv_ke is not None or c.ke != self.sim.ke:
-            self.rebuild()  # a new mesh, ke or per-edge stiffness: built exactly as `tifluid run` builds it
-        else:
-            self.sim.set_constants(kg=c.kg, maxdisp=c.maxdisp)  # plain numbers: the same as a fresh build
+        instant = name != "radius" and not self.preset.forces.per_edge and not self.diverged
+        c = runner.constants(self.preset, self.start, self.faces) if instant else None
+        if instant and c.ke == self.sim.ke:  # only kg and maxdisp change: plain numbers, as a fresh build has
+            self.sim.set_constants(kg=c.kg, maxdisp=c.maxdisp)
+        else:  # a new mesh, ke or per-edge stiffness: built exactly as `tifluid run` builds it
+            self.rebuild()
         self.reset()
 
     def param_names(self) -> tuple:
@@ -189,16 +193,18 @@ class Viewer:
         """The live settings as a preset that `tifluid run` reproduces: camera and steps included."""
         p = copy.deepcopy(self.preset)
         p.name = name
-        p.description = f"saved by tifluid view from {self.preset.source} ({self.preset.name}) at step {self.sim.step_count}"
+        p.description = f"saved by tifluid view from {self.preset.source} at step {self.sim.step_count}"
         r, cam = p.render, self.camera
-        r.azimuth, r.elevation, r.distance, r.fov = float(cam.azimuth), float(cam.elevation), float(cam.distance), float(cam.fov)
+        r.azimuth, r.elevation = float(cam.azimuth), float(cam.elevation)
+        r.distance, r.fov = float(cam.distance), float(cam.fov)
         if r.environment:  # the saved file lives in out/: keep the image findable
             r.environment = str(Path(p.base_dir, r.environment).resolve())
         p.run.steps = self.sim.step_count
         return p
 
     def save(self) -> Path:
-        taken = [int(m.group(1)) for f in self.out.glob("view-*.toml") if (m := re.fullmatch(r"view-(\d+)\.toml", f.name))]
+        taken = [int(m.group(1)) for f in self.out.glob("view-*.toml")
+                 if (m := re.fullmatch(r"view-(\d+)\.toml", f.name))]
         path = self.out / f"view-{max(taken, default=0) + 1:03d}.toml"
         fileio.write_text(path, presets.dumps(self.saved_preset(path.stem)))
         print(f"tifluid view: saved {path} (step {self.sim.step_count})", file=sys.stderr)
@@ -215,7 +221,8 @@ class Viewer:
                 "diverged": self.diverged, "metrics": self.measure(),
                 "constants": {"kg": self.sim.kg, "ke": self.sim.ke, "maxdisp": self.sim.maxdisp},
                 "params": {name: self.param(name) for name in self.param_names()},
-                "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation, "distance": cam.distance, "fov": cam.fov},
+                "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation, "distance": cam.distance,
+                           "fov": cam.fov},
                 "shading": self.preset.render.shading, "wireframe": self.preset.render.wireframe}
 
     def close(self) -> None:
@@ -373,14 +380,14 @@ class Window:
             now = time.perf_counter()
             self.fps, self.clock = METRICS_EVERY / (now - self.clock), now
         m, r = v.metrics, v.preset.render
+        flags = ["PAUSED"] * v.paused + ["poked"] * v.poked + ["DIVERGED (r)"] * bool(v.diverged)
         lines = [f"step {v.sim.step_count}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
-                 f"sphericity {m['sphericity']:.5f}", f"{r.shading}{'  wireframe' if r.wireframe else ''}"]
-        lines += ["PAUSED"] * v.paused + ["poked (s warns)"] * v.poked + ["diverged: press r"] * bool(v.diverged)
-        lines += ["", "space pause  r reset", "p poke  c shading", "w wireframe  s save", "o save + run command",
-                  "drag orbit  wheel zoom"]
+                 f"sphericity {m['sphericity']:.5f}", r.shading + " + wireframe" * r.wireframe] + [
+                 "  ".join(flags)] * bool(flags) + [
+                 "", "space pause  r reset", "p poke  c shade  w wire", "s save  o save+command", "drag orbit  wheel zoom"]
         x0, top = (w + 8) / self.size[0], 1 - (len(self.sliders) * SLIDER_HEIGHT + 10) / self.size[1]
-        for k, line in enumerate(lines):
-            self.gui.text(line, (x0, top - k * 17 / self.size[1]), font_size=14, color=0xE0E0E0)
+        for k, line in enumerate(lines):  # 10 lines at most: they fit under 3 sliders in MIN_HEIGHT
+            self.gui.text(line, (x0, top - k * 16 / self.size[1]), font_size=14, color=0xE0E0E0)
 
     def show(self) -> None:
         if self.screenshot:
@@ -521,23 +528,17 @@ def fps_table(preset: Preset, frames: int = 200) -> str:
     return "\n".join(lines)
 
 
-def add_arguments(p) -> None:
-    """The options of `tifluid view` (beside the preset, --out and --set)."""
-    p.add_argument("--script", type=Path, help="run the commands in this file (see `tifluid.viewer`)")
-    p.add_argument("--fps", action="store_true",
-                   help="no window: time frames of step + render and print fps for the preset and icospheres 4, 5")
-    p.add_argument("--frames", type=int, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
-
-
 def main(argv=None) -> int:
-    """`python -m tifluid.viewer PRESET [--out DIR] [--set K=V] [--script F] [--fps] [--frames N]`."""
+    """`python -m tifluid.viewer PRESET ...`: the options `tifluid view` has."""
     from .cli import _Parser
 
     parser = _Parser(prog="tifluid view")
     parser.add_argument("preset")
     parser.add_argument("--out", type=Path, default=Path("out"))
     parser.add_argument("--set", dest="overrides", action="append", default=[])
-    add_arguments(parser)
+    parser.add_argument("--script", type=Path)
+    parser.add_argument("--fps", action="store_true")
+    parser.add_argument("--frames", type=int)
     try:
         args = parser.parse_args(argv)
         preset = presets.load(args.preset, args.overrides)
