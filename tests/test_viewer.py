@@ -173,7 +173,7 @@ def read_xwd(data: bytes) -> np.ndarray:
 @needs_xvfb
 @pytest.mark.skipif(shutil.which("xdotool") is None or shutil.which("xwd") is None,
                     reason="xdotool and xwd are not installed (apt-get install xdotool x11-apps)")
-def test_real_keys_pause_save_and_quit(display, tmp_path):
+def test_real_keys_mouse_and_slider(display, tmp_path):
     (tmp_path / "script.txt").write_text("wait 20\nstate ready.json\nwait 1200\nquit\n")  # 20 s safety net
     proc = start_view(["paper", "--out", "out", "--script", "script.txt"], display, tmp_path)
     try:
@@ -191,21 +191,27 @@ def test_real_keys_pause_save_and_quit(display, tmp_path):
         image = image[border:border + 300, border:border + 500]
         assert image.shape == (300, 500, 3) and image.std() > 10 and droplet_pixels(image[:, :300]) > 0.9
 
-        def key(name, pause=0.5):
-            subprocess.run(["xdotool", "key", "--window", window, name], env=env, check=True, capture_output=True)
+        def xdotool(*args, pause=0.5):
+            subprocess.run(["xdotool", *args], env=env, check=True, capture_output=True)
             time.sleep(pause)
 
-        key("space")  # pause: the two saves below see the same step (0.5 s is ~30 frames apart)
-        key("s")
-        key("s")
-        key("Escape", pause=0)
+        xdotool("key", "--window", window, "space")  # pause: the saves below see one step (0.5 s is ~30 frames)
+        xdotool("key", "--window", window, "s")
+        xdotool("mousemove", "--window", window, "150", "150", "mousedown", "1",
+                "mousemove", "--window", window, "200", "150", "mouseup", "1")  # orbit 50 px right
+        xdotool("key", "--window", window, "s")
+        xdotool("mousemove", "--window", window, "400", "30", "click", "1")  # the sigma slider, mid-way
+        xdotool("key", "--window", window, "s")
+        xdotool("key", "--window", window, "Escape", pause=0)
         proc.wait(timeout=20)
     finally:
         if proc.poll() is None:
             proc.kill()
     assert proc.returncode == 0, proc.stderr.read()
-    first, second = (presets.load(tmp_path / "out" / f"view-00{k}.toml") for k in (1, 2))
-    assert first.run.steps == second.run.steps >= 20
+    before, dragged, slid = (presets.load(tmp_path / "out" / f"view-00{k}.toml") for k in (1, 2, 3))
+    assert before.run.steps == dragged.run.steps >= 20
+    assert (before.render.azimuth, dragged.render.azimuth) == pytest.approx((30.0, 30.0 - 0.4 * 50))
+    assert slid.run.steps == 0 and slid.forces.sigma != 0.05 and round(slid.forces.sigma, 3) == slid.forces.sigma
 
 
 # --------------------------------------------------------------------------------------------
@@ -234,7 +240,8 @@ def test_unreachable_display_is_one_line_and_exit_2(tmp_path, monkeypatch):
     ("wait soon", "wait: expected a number of frames"),
     ("key q", "key: expected one of"),
     ("drag 1", "drag takes 2 argument"),
-    ("set sigma big", "set: expected a number"),
+    ("set sigma big", "set: expected a finite number"),
+    ("drag nan 0", "drag: expected a finite number"),
     ("set kg 1", "set: expected one of sigma, mu, radius"),
     ("set sigma 0.9", r"set sigma: expected a number in \[0.005, 0.15\]"),
 ])

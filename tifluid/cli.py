@@ -55,6 +55,13 @@ def build_parser() -> argparse.ArgumentParser:
                    help="override a key in every member, e.g. --set run.steps=100")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
+    p = sub.add_parser("view", help="a live window (X11): tune a droplet, save it as a preset for `tifluid run`")
+    _preset_args(p, out_default="out")
+    p.add_argument("--script", type=Path, help="run the commands in this file (see tifluid.viewer)")
+    p.add_argument("--fps", action="store_true",
+                   help="no window: print frames per second of step + render for the preset and icospheres 4, 5")
+    p.add_argument("--frames", type=int, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
+
     p = sub.add_parser("bench", help="measure simulation, Barnes-Hut, threads, raster and end-to-end speed")
     p.add_argument("--quick", action="store_true", help="small sizes only (under a minute)")
     p.add_argument("--json", type=Path, help="also write every figure to this JSON file")
@@ -107,6 +114,13 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_view(args) -> int:
+    from . import presets, viewer
+
+    preset = presets.load(args.preset, args.overrides)
+    return viewer.view(preset, args.out or Path("out"), script=args.script, fps=args.fps, max_frames=args.frames)
+
+
 def cmd_bench(args) -> int:
     from . import bench
 
@@ -124,7 +138,7 @@ def cmd_presets(args) -> int:
     return 0
 
 
-COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "bench": cmd_bench,
+COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "view": cmd_view, "bench": cmd_bench,
             "presets": cmd_presets}
 
 

@@ -315,10 +315,11 @@ def closest(s: ti.template(), o, d):
                 near, far, t_near, t_far = a, b, ta, tb
                 if tb < ta:
                     near, far, t_near, t_far = b, a, tb, ta
-                if t_far <= best.t:         # far child first: the near one is popped next
+                # Far child first, so the near one is popped next; <= keeps ties for the face id rule.
+                if t_far < INF and t_far <= best.t:
                     todo[n], todo_t[n] = far, t_far
                     n += 1
-                if t_near <= best.t:
+                if t_near < INF and t_near <= best.t:
                     todo[n], todo_t[n] = near, t_near
                     n += 1
     return best

@@ -124,8 +124,9 @@ class Preset:
         for section in SECTIONS:
             values = dataclasses.asdict(getattr(self, section))
             out[section] = {k: ("auto" if v is None else v) for k, v in values.items()}
-        if out["mesh"]["path"]:
-            out["mesh"]["path"] = str(Path(self.base_dir, out["mesh"]["path"]).resolve())
+        for section, key in (("mesh", "path"), ("render", "environment")):  # files relative to the preset
+            if out[section][key]:
+                out[section][key] = str(Path(self.base_dir, out[section][key]).resolve())
         return out
 
     def mesh_path(self) -> Path:

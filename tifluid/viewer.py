@@ -63,7 +63,7 @@ ZOOM_PER_NOTCH = 0.9
 NORMALISED_SLIDERS = {"sigma": (0.005, 0.15, 0.001), "mu": (0.01, 1.0, 0.01), "radius": (0.1, 3.0, 0.05)}
 RAW_SLIDERS = ("kg", "ke", "maxdisp")  # ranges follow the preset's values: see `slider_specs`
 KEYS = {"space": " ", "r": "r", "p": "p", "c": "c", "w": "w", "s": "s", "o": "o", "escape": "Escape"}
-COMMANDS = ("wait", "key", "drag", "wheel", "set", "screenshot", "state", "quit")
+COMMANDS = {"wait": 1, "key": 1, "drag": 2, "wheel": 1, "set": 2, "screenshot": 1, "state": 1, "quit": 0}  # arg counts
 
 
 # --------------------------------------------------------------------------------------------
@@ -197,8 +197,6 @@ class Viewer:
         r, cam = p.render, self.camera
         r.azimuth, r.elevation = float(cam.azimuth), float(cam.elevation)
         r.distance, r.fov = float(cam.distance), float(cam.fov)
-        if r.environment:  # the saved file lives in out/: keep the image findable
-            r.environment = str(Path(p.base_dir, r.environment).resolve())
         p.run.steps = self.sim.step_count
         return p
 
@@ -382,9 +380,9 @@ class Window:
         m, r = v.metrics, v.preset.render
         flags = ["PAUSED"] * v.paused + ["poked"] * v.poked + ["DIVERGED (r)"] * bool(v.diverged)
         lines = [f"step {v.sim.step_count}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
-                 f"sphericity {m['sphericity']:.5f}", r.shading + " + wireframe" * r.wireframe] + [
-                 "  ".join(flags)] * bool(flags) + [
-                 "", "space pause  r reset", "p poke  c shade  w wire", "s save  o save+command", "drag orbit  wheel zoom"]
+                 f"sphericity {m['sphericity']:.5f}", r.shading + " + wireframe" * r.wireframe]
+        lines += ["  ".join(flags)] * bool(flags) + ["", "space pause  r reset", "p poke  c shade  w wire",
+                                                     "s save  o save+command", "drag orbit  wheel zoom"]
         x0, top = (w + 8) / self.size[0], 1 - (len(self.sliders) * SLIDER_HEIGHT + 10) / self.size[1]
         for k, line in enumerate(lines):  # 10 lines at most: they fit under 3 sliders in MIN_HEIGHT
             self.gui.text(line, (x0, top - k * 16 / self.size[1]), font_size=14, color=0xE0E0E0)
@@ -455,7 +453,6 @@ def parse_script(path: Path) -> list:
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise BadInput(f"{path}: cannot read the script ({exc})") from None
-    argc = {"wait": 1, "key": 1, "drag": 2, "wheel": 1, "set": 2, "screenshot": 1, "state": 1, "quit": 0}
     commands = []
     for number, line in enumerate(text.splitlines(), 1):
         where = f"{path}:{number}"
@@ -466,10 +463,10 @@ def parse_script(path: Path) -> list:
         if not words:
             continue
         command, args = words[0], words[1:]
-        if command not in argc:
+        if command not in COMMANDS:
             raise BadInput(f"{where}: unknown command {command!r}; expected one of {', '.join(COMMANDS)}")
-        if len(args) != argc[command]:
-            raise BadInput(f"{where}: {command} takes {argc[command]} argument(s), got {len(args)}")
+        if len(args) != COMMANDS[command]:
+            raise BadInput(f"{where}: {command} takes {COMMANDS[command]} argument(s), got {len(args)}")
         if command == "wait" and not args[0].isdigit():
             raise BadInput(f"{where}: wait: expected a number of frames, got {args[0]!r}")
         if command == "key" and args[0].lower() not in KEYS:
@@ -477,9 +474,11 @@ def parse_script(path: Path) -> list:
         numbers = {"drag": args, "wheel": args, "set": args[1:]}.get(command, [])
         for word in numbers:
             try:
-                float(word)
+                finite = math.isfinite(float(word))
             except ValueError:
-                raise BadInput(f"{where}: {command}: expected a number, got {word!r}") from None
+                finite = False
+            if not finite:
+                raise BadInput(f"{where}: {command}: expected a finite number, got {word!r}")
         commands.append((number, words))
     return commands
 
