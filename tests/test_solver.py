@@ -130,3 +130,16 @@ def test_divergence_is_reported_with_its_step():
     with pytest.raises(Diverged) as info:
         sim.step(5)
     assert info.value.step == 1
+
+
+def test_new_constants_match_a_fresh_simulation_bit_for_bit():
+    v, f = meshes.icosphere(1)
+    live = Simulation(v, f, kg=0.05, ke=2.0, maxdisp=0.05)
+    live.step(3)
+    live.set_vertices(v)  # reset, as the viewer does
+    live.set_constants(kg=0.04, ke=3.0, maxdisp=0.04)
+    live.step_count = 0
+    fresh = Simulation(v, f, kg=0.04, ke=3.0, maxdisp=0.04)
+    live.step(5)
+    fresh.step(5)
+    assert live.vertices.tobytes() == fresh.vertices.tobytes()

@@ -38,7 +38,8 @@ LEAF = 4              # most triangles in a BVH leaf
 STACK = 32            # BVH traversal stack; median split keeps the depth near log2(F / LEAF)
 RAYS = 8              # ray-tree stack: depth first it holds at most `bounces` + 1 rays, most far fewer
 MIN_WEIGHT = 1.0 / 512  # a branch carrying less light than this is dropped
-INF = 1e30
+INF = 1e30            # no hit (yet)
+MISS = 3e30           # a ray that misses a box: beyond any hit, even none
 ROBUST = 1.0 + 4 * 2.0**-24   # a slab test's far distance times this never loses a box the ray grazes
 BOX_PAD = 1e-5        # leaf boxes grow by this fraction of their size (and of their distance from 0)
 OFFSET = 1e-4         # secondary rays start this far (times the camera distance) off the surface
@@ -257,12 +258,12 @@ def vec3_at(u: ti.template(), k: ti.template()):
 
 @ti.func
 def enter(s: ti.template(), node, o, inv_d):
-    """Where the ray o + t d enters the node's box (t >= 0, slab test); INF if it misses."""
+    """Where the ray o + t d enters the node's box (t >= 0, slab test); MISS if it does not."""
     t0 = (s.lo[node] - o) * inv_d
     t1 = (s.hi[node] - o) * inv_d
     near = ti.max(ti.min(t0, t1).max(), 0.0)
     far = ti.max(t0, t1).min() * ROBUST
-    return near if near <= far else INF
+    return near if near <= far else MISS
 
 
 @ti.func
@@ -288,40 +289,44 @@ def intersect(s: ti.template(), k, o, d):
 @ti.func
 def closest(s: ti.template(), o, d):
     """The nearest hit along o + t d, ties to the lowest face id (so any tree over the same triangles
-    finds the same hit). Depth first through the BVH, nearer child first."""
+    finds the same hit). Depth first through the BVH, the nearer child first, the other one on a stack."""
     best = Hit(t=INF, u=0.0, v=0.0, k=-1)
     inv_d = 1.0 / ti.select(ti.abs(d) > 1e-20, d, 1e-20)
     todo = ti.Vector([0] * STACK, ti.i32)
     todo_t = ti.Vector([0.0] * STACK, ti.f32)      # entry distance, to skip nodes a later hit beat
     n = 0
-    if s.n_nodes[None] > 0:
-        t_root = enter(s, 0, o, inv_d)
-        if t_root < INF:
-            todo_t[0] = t_root
-            n = 1
-    while n > 0:
-        n -= 1
-        node = todo[n]
-        if todo_t[n] <= best.t:
-            if s.count[node] > 0:
-                for k in range(s.first[node], s.first[node] + s.count[node]):
-                    h = intersect(s, k, o, d)
-                    tie = h.t == best.t and h.t < INF and s.face_id[k] < s.face_id[ti.max(best.k, 0)]
-                    if h.t < best.t or tie:
+    node = -1
+    if s.n_nodes[None] > 0 and enter(s, 0, o, inv_d) <= best.t:
+        node = 0
+    while node >= 0:
+        if s.count[node] > 0:
+            for k in range(s.first[node], s.first[node] + s.count[node]):
+                h = intersect(s, k, o, d)
+                if h.t < best.t:
+                    best = Hit(t=h.t, u=h.u, v=h.v, k=k)
+                elif h.t == best.t and h.t < INF:
+                    if s.face_id[k] < s.face_id[best.k]:
                         best = Hit(t=h.t, u=h.u, v=h.v, k=k)
+            node = -1
+        else:
+            a, b = node + 1, s.right[node]
+            ta, tb = enter(s, a, o, inv_d), enter(s, b, o, inv_d)
+            # <= keeps a box entered exactly at the best hit: it may hold a tie with a lower face id.
+            if ta <= best.t and tb <= best.t:
+                node = a if ta <= tb else b
+                todo[n] = b if ta <= tb else a
+                todo_t[n] = ti.max(ta, tb)
+                n += 1
+            elif ta <= best.t:
+                node = a
+            elif tb <= best.t:
+                node = b
             else:
-                a, b = node + 1, s.right[node]
-                ta, tb = enter(s, a, o, inv_d), enter(s, b, o, inv_d)
-                near, far, t_near, t_far = a, b, ta, tb
-                if tb < ta:
-                    near, far, t_near, t_far = b, a, tb, ta
-                # Far child first, so the near one is popped next; <= keeps ties for the face id rule.
-                if t_far < INF and t_far <= best.t:
-                    todo[n], todo_t[n] = far, t_far
-                    n += 1
-                if t_near < INF and t_near <= best.t:
-                    todo[n], todo_t[n] = near, t_near
-                    n += 1
+                node = -1
+        while node < 0 and n > 0:
+            n -= 1
+            if todo_t[n] <= best.t:
+                node = todo[n]
     return best
 
 

@@ -110,7 +110,9 @@ class Simulation:
         self.faces = np.ascontiguousarray(faces, np.int32)
         self.edges = meshes.edges(self.faces)
         self.offsets, self.neighbours, edge_of = meshes.neighbour_csr(len(vertices), self.edges)
-        inv_ke = np.full(len(self.edges), 1.0 / ke) if edge_inv_ke is None else np.asarray(edge_inv_ke, float)
+        # each CSR entry's stiffness relative to 1/ke (1 everywhere unless per-edge), so a new ke is exact
+        relative = np.ones(len(self.edges)) if edge_inv_ke is None else np.asarray(edge_inv_ke, float) * ke
+        self._relative_stiffness = relative[edge_of]
         self.kg, self.ke, self.maxdisp = float(kg), float(ke), float(maxdisp)
         self.box = tuple(float(b) for b in box)
         self.dtype, self.step_count = dtype, 0
@@ -136,7 +138,7 @@ class Simulation:
         self._offsets.from_numpy(self.offsets)
         self._neighbours.from_numpy(self.neighbours)
         self._np_dtype = np.float32 if dtype == "f32" else np.float64
-        self._inv_ke.from_numpy(inv_ke[edge_of].astype(self._np_dtype))
+        self._upload_stiffness(ke)
         self.set_vertices(vertices)
         # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
         self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
@@ -148,7 +150,12 @@ class Simulation:
         return self.pos.to_numpy().astype(np.float64)
 
     def set_vertices(self, vertices) -> None:
+        """Replace the positions (a reset); this also clears a divergence."""
         self.pos.from_numpy(np.asarray(vertices, dtype=self._np_dtype))
+        self._status[None] = 0
+
+    def _upload_stiffness(self, ke: float) -> None:
+        self._inv_ke.from_numpy((self._relative_stiffness / ke).astype(self._np_dtype))
 
     @property
     def kg2(self) -> float:
@@ -157,7 +164,7 @@ class Simulation:
     def set_constants(self, kg: float | None = None, ke: float | None = None, maxdisp: float | None = None) -> None:
         """Change the constants between steps (the interactive sliders). A new ke rescales every edge."""
         if ke is not None:
-            self._inv_ke.from_numpy(self._inv_ke.to_numpy() * (self.ke / ke))
+            self._upload_stiffness(ke)
             self.ke = float(ke)
         self.kg = self.kg if kg is None else float(kg)
         self.maxdisp = self.maxdisp if maxdisp is None else float(maxdisp)
