@@ -1,6 +1,5 @@
 """What a run leaves on disk: the files, their contents, and how they survive interruptions."""
 import json
-import os
 import signal
 import subprocess
 import sys

@@ -16,8 +16,7 @@ import pytest
 from tifluid import cli, presets, viewer
 from tifluid.errors import BadInput
 
-# Until `tifluid view` is wired into the CLI, `python -m tifluid.viewer` is the same command.
-VIEW = [sys.executable, "-m", "tifluid", "view"] if "view" in cli.COMMANDS else [sys.executable, "-m", "tifluid.viewer"]
+VIEW = [sys.executable, "-m", "tifluid", "view"]
 needs_xvfb = pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)")
 
 
@@ -45,7 +44,7 @@ def droplet_pixels(rgb) -> float:
     """Share of pixels in the middle third that are the lit blue droplet (the background is near black)."""
     h, w = rgb.shape[:2]
     middle = rgb[h // 3:2 * h // 3, w // 3:2 * w // 3].astype(int)
-    r, g, b = middle[..., 0], middle[..., 1], middle[..., 2]
+    r, b = middle[..., 0], middle[..., 2]
     return float(np.mean((b > 120) & (b > r + 40)))
 
 
@@ -119,7 +118,7 @@ def test_poke_changes_the_shape(session):
 def test_save_writes_a_preset_and_prints_the_run_command(session):
     folder, stdout, stderr = session
     saved = folder / "out" / "view-001.toml"
-    assert stdout.strip() == f"tifluid run out/view-001.toml --out out/view-001"
+    assert stdout.strip() == "tifluid run out/view-001.toml --out out/view-001"
     assert "saved out/view-001.toml (step 30)" in stderr and "warning" not in stderr  # reset cleared the poke
     p = presets.load(saved)
     s = state(folder, "saved")

@@ -51,7 +51,7 @@ from pathlib import Path
 import numpy as np
 
 from . import fileio, presets, runner
-from .errors import BadInput, Diverged, TifluidError
+from .errors import BadInput, Diverged
 from .presets import Preset
 
 PANEL = 200  # px right of the image: ti.GUI draws its sliders in the window's top-right 200 px
@@ -525,30 +525,3 @@ def fps_table(preset: Preset, frames: int = 200) -> str:
         n = len(runner.build_mesh(p)[0])
         lines.append(f"{label:<24}{n:>9}{measure_fps(p, frames):>9.1f}")
     return "\n".join(lines)
-
-
-def main(argv=None) -> int:
-    """`python -m tifluid.viewer PRESET ...`: the options `tifluid view` has."""
-    from .cli import _Parser
-
-    parser = _Parser(prog="tifluid view")
-    parser.add_argument("preset")
-    parser.add_argument("--out", type=Path, default=Path("out"))
-    parser.add_argument("--set", dest="overrides", action="append", default=[])
-    parser.add_argument("--script", type=Path)
-    parser.add_argument("--fps", action="store_true")
-    parser.add_argument("--frames", type=int)
-    try:
-        args = parser.parse_args(argv)
-        preset = presets.load(args.preset, args.overrides)
-        return view(preset, args.out, script=args.script, fps=args.fps, max_frames=args.frames)
-    except TifluidError as exc:
-        print(f"tifluid: error: {exc}", file=sys.stderr)
-        return exc.exit_code
-    except KeyboardInterrupt:
-        print("tifluid: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())
