@@ -8,9 +8,11 @@ from __future__ import annotations
 
 import csv
 import io
+import os
 import platform
 import signal
 import sys
+import threading
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -18,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, fileio, meshes, metrics, model
+from . import __version__, _ti, fileio, meshes, metrics, model
 from .errors import BadInput, Diverged
 from .presets import Preset
 from .solver import Simulation
@@ -39,11 +41,10 @@ def build_mesh(preset: Preset):
     m = preset.mesh
     if m.kind == "file":
         vertices, faces = meshes.load(preset.mesh_path())
+        _check_memory(len(vertices), f"{preset.mesh_path()}")
     else:
-        count = _vertex_count(m)
-        _check_memory(count, f"{preset.source}: [mesh]")
+        _check_memory(_vertex_count(m), f"{preset.source}: [mesh]")  # before the generator allocates
         vertices, faces = GENERATORS[m.kind](m)
-    _check_memory(len(vertices), f"{preset.source}: [mesh]")
     vertices, faces = meshes.normalised(vertices, faces, m.radius)
     if m.perturb:
         noise = np.random.default_rng(preset.run.seed).normal(size=vertices.shape)
@@ -64,8 +65,6 @@ def _vertex_count(m) -> int:
 
 def _check_memory(n: int, where: str) -> None:
     try:
-        import os
-
         available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):
         return
@@ -137,7 +136,7 @@ def stop_on_signals(flag: dict):
     def handler(signum, _frame):
         flag["signal"] = signum
 
-    if not hasattr(signal, "SIGTERM") or __import__("threading").current_thread().name != "MainThread":
+    if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
         yield
         return
     old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -183,7 +182,7 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
     sim = build_simulation(preset, vertices, faces)
     record = {"status": "running", "step": 0, "steps": preset.run.steps, "preset": preset.to_dict(),
               "command": list(argv) if argv else None, "versions": versions(), "arch": sim.arch,
-              "threads": _threads(), "dtype": sim.dtype,
+              "threads": _ti.threads(), "dtype": sim.dtype,
               "mesh": {"vertices": len(vertices), "faces": len(faces), "edges": len(sim.edges)},
               "constants": {"kg": sim.kg, "ke": sim.ke, "maxdisp": sim.maxdisp,
                             "per_edge": preset.forces.per_edge}}
@@ -243,12 +242,6 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
     code = {"done": 0, "diverged": 3, "interrupted": 130}[status]
     return RunResult(out=out, status=status, steps=sim.step_count, rows=state["rows"], exit_code=code,
                      message=record.get("message", ""))
-
-
-def _threads() -> int:
-    from . import _ti
-
-    return _ti.threads()
 
 
 def _checkpoint(out: Path, sim: Simulation, state: dict) -> None:
