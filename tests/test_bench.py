@@ -11,7 +11,7 @@ def test_quick_bench_prints_every_row(tmp_path):
     assert proc.returncode == 0, proc.stderr
     text = proc.stdout
     for needle in ("2562", "10242", "direct ms", "BH ms", "pairs/s", "numpy ms", "threads at N=10242",
-                   "raster, 1280 triangles", "paper preset end to end"):
+                   "raster, 1280 triangles", "viewer loop", "glass 300x300", "paper preset end to end"):
         assert needle in text, needle
     result = json.loads(out.read_text())
     sizes = {row["n"]: row for row in result["steps"]}
@@ -20,4 +20,5 @@ def test_quick_bench_prints_every_row(tmp_path):
         assert row["direct_ms"] > 0 and row["barnes_hut_ms"] > 0 and row["pairs_per_s"] > 0
     assert all(row["numpy_ms"] > 0 for row in sizes.values())
     assert result["threads"]["ms_1_thread"] > 0 and result["paper_run_s"] > 0
+    assert set(result["viewer_fps"]) == {"258", "2562", "10242"} and len(result["glass"]) == 3
     assert "bench: step" not in text and "bench: step" in proc.stderr  # progress goes to stderr

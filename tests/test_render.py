@@ -328,4 +328,4 @@ def test_render_file_and_write_png(tmp_path):
 
 
 def test_all_shadings_listed():
-    assert SHADINGS == ("flat", "gouraud", "phong")
+    assert SHADINGS == ("flat", "gouraud", "phong", "glass")

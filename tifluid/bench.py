@@ -24,7 +24,7 @@ BH_ONLY_SIZES = (655362,)
 ICO_SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6, 163842: 7, 655362: 8}
 
 
-def timed(fn, min_seconds=0.3, max_calls=50) -> float:
+def timed(fn, min_seconds=0.5, max_calls=100) -> float:
     """Median seconds per call after one warm-up call (which also compiles kernels)."""
     fn()
     samples, start = [], time.perf_counter()
@@ -32,7 +32,7 @@ def timed(fn, min_seconds=0.3, max_calls=50) -> float:
         t = time.perf_counter()
         fn()
         samples.append(time.perf_counter() - t)
-        if samples[-1] > 2 * min_seconds and len(samples) >= 1:
+        if samples[-1] > 2 * min_seconds:
             break  # slow cases: one timed call is enough
     return statistics.median(samples)
 
@@ -43,13 +43,13 @@ def droplet(n: int):
     return v, f, model.normalised(v, f)
 
 
-def step_ms(n: int, repulsion: str) -> float:
+def step_ms(n: int, repulsion: str, min_seconds: float = 0.5) -> float:
     from .solver import Simulation
 
     v, f, c = droplet(n)
     sim = Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, repulsion=repulsion)
     try:
-        return 1000 * timed(sim.step)
+        return 1000 * timed(sim.step, min_seconds=min_seconds, max_calls=500)
     finally:
         sim.close()
 
@@ -127,23 +127,45 @@ def raster_ms(triangles_subdiv: int = 3, size: int = 300) -> float:
         renderer.close()
 
 
+def viewer_fps(quick: bool) -> dict:
+    """The interactive loop (one step + one 300x300 render a frame), without a window."""
+    import copy
+
+    from . import presets
+    from .viewer import measure_fps
+
+    paper = presets.load("paper")
+    out = {258: measure_fps(paper, frames=100 if quick else 300, max_seconds=3 if quick else 10)}
+    for subdivisions, n in ((4, 2562), (5, 10242)):
+        p = copy.deepcopy(paper)
+        p.mesh.kind, p.mesh.subdivisions = "icosphere", subdivisions
+        out[n] = measure_fps(p, frames=50 if quick else 200, max_seconds=3 if quick else 10)
+    return out
+
+
 def threads_worker(n: int, threads: int) -> None:
     """Run in a child process: print the direct ms/step with `threads` CPU threads."""
     from . import _ti
 
     _ti.init("cpu", threads)
-    print(json.dumps({"ms": step_ms(n, "direct")}))
+    print(json.dumps({"ms": step_ms(n, "direct", min_seconds=2.0)}))
 
 
-def thread_scaling(n: int) -> dict:
+def thread_scaling(n: int, rounds: int = 2) -> dict:
+    """1 thread against all, each in a fresh process (Taichi fixes its thread count at start),
+    alternated `rounds` times; the best of each counts, since a shared machine only adds noise."""
     def child(threads):
         proc = subprocess.run([sys.executable, "-m", "tifluid.bench", "worker", str(n), str(threads)],
                               capture_output=True, text=True, timeout=600)
         return json.loads(proc.stdout.strip().splitlines()[-1])["ms"]
 
-    one, every = child(1), child(os.cpu_count() or 1)
-    return {"n": n, "threads": os.cpu_count() or 1, "ms_1_thread": one, "ms_all_threads": every,
-            "speedup": one / every}
+    every = os.cpu_count() or 1
+    times = {1: [], every: []}
+    for _ in range(rounds):
+        for threads in times:
+            times[threads].append(child(threads))
+    one, all_ = min(times[1]), min(times[every])
+    return {"n": n, "threads": every, "ms_1_thread": one, "ms_all_threads": all_, "speedup": one / all_}
 
 
 def paper_run_s() -> float:
@@ -179,9 +201,15 @@ def measure(quick: bool = False, log=lambda msg: None) -> dict:
         log("Barnes-Hut vs direct, 500-step relaxation")
         result["relaxation"] = relaxation_agreement()
     log("thread scaling")
-    result["threads"] = thread_scaling(10242)
+    result["threads"] = thread_scaling(10242, rounds=1 if quick else 3)
     log("raster")
     result["raster_ms_1280_tris_300px"] = raster_ms(3, 300)
+    log("viewer fps")
+    result["viewer_fps"] = viewer_fps(quick)
+    log("glass")
+    from .glass import bench_rows
+
+    result["glass"] = bench_rows(quick)
     log("paper run")
     result["paper_run_s"] = paper_run_s()
     return result
@@ -212,7 +240,11 @@ def table(result: dict) -> str:
     lines += ["", f"threads at N={t['n']}: 1 thread {t['ms_1_thread']:.2f} ms, {t['threads']} threads "
                   f"{t['ms_all_threads']:.2f} ms: {t['speedup']:.2f}x",
               f"raster, 1280 triangles at 300x300: {result['raster_ms_1280_tris_300px']:.2f} ms/frame",
-              f"paper preset end to end (100 steps, 100 PNGs, MP4): {result['paper_run_s']:.2f} s"]
+              "viewer loop (step + 300x300 render): " + ", ".join(
+                  f"{fps:.0f} fps at N={n}" for n, fps in result["viewer_fps"].items())]
+    lines += [f"glass {g['size']}, {g['mesh']} ({g['triangles']} triangles): {g['ms_per_frame']:.1f} ms/frame"
+              for g in result["glass"]]
+    lines.append(f"paper preset end to end (100 steps, 100 PNGs, MP4): {result['paper_run_s']:.2f} s")
     return "\n".join(lines)
 
 

@@ -42,7 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="the PNG to write")
     p.add_argument("--preset", help="take [render] settings from this preset")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="render.KEY=VALUE")
-    p.add_argument("--shading", choices=("flat", "gouraud", "phong", "glass"))
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong", "glass"))  # render.SHADINGS, without importing Taichi
     p.add_argument("--wireframe", action="store_true")
     p.add_argument("--width", type=int)
     p.add_argument("--height", type=int)

@@ -81,7 +81,9 @@ class _Video:
             params = dict(codec="gif", pix_fmt_out="pal8", quality=None, output_params=[
                 "-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse", "-loop", "0"])
         else:
-            params = dict(codec="libx264", pix_fmt_out="yuv420p", quality=8)
+            # veryfast: a quarter of the default preset's CPU for a few percent more bytes,
+            # so the encoder keeps up beside the simulation on two cores
+            params = dict(codec="libx264", pix_fmt_out="yuv420p", quality=8, output_params=["-preset", "veryfast"])
         try:
             # macro_block_size=1: never rescale (300x300 stays 300x300).
             self._writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=fps, macro_block_size=1,

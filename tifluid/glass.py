@@ -3,16 +3,17 @@
 The paper's first item of future work, "a ray-tracing shader to add refraction and transparency".
 A deterministic Whitted tracer in Taichi kernels, one short function per stage:
 
-1. `build_bvh` (numpy, once per topology): a bounding volume hierarchy by median split of the
-   triangle centroids, flattened depth first: a node's left child is the next node, `right` names
-   the other one, and a leaf holds `count` triangles from `first` (triangles are kept in leaf order).
-2. `upload`, `refit` (every frame): smooth vertex normals, the drop's volume, the triangles in leaf
-   order, then the node boxes bottom-up. The mesh deforms but its faces stay the same, so the tree
-   is refitted, not rebuilt.
+1. `build_bvh` (numpy, once per topology): a bounding volume hierarchy, top down by the surface area
+   heuristic, flattened depth first: a node's left child is the next node, `right` names the other
+   one, and a leaf holds `count` triangles from `first` (triangles are kept in leaf order).
+2. `upload`, `refit` (every frame): smooth vertex normals, the drop's volume, whether it is convex,
+   the triangles in leaf order, then the node boxes bottom-up. The mesh deforms but its faces stay
+   the same, so the tree is refitted, not rebuilt.
 3. `trace`: per pixel, ssaa primary rays of the rasteriser's camera (`primary`); each ray's tree of
    reflections and refractions walked on a small fixed stack (`radiance`): the closest hit
    (`closest`), Fresnel's split at the surface (`fresnel`, Snell's law, total internal reflection),
-   Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop`.
+   Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop` (a ray that
+   leaves a convex drop is not even traced: it cannot meet the drop again).
 
 The backdrop is the only light, so no pixel is brighter than the backdrop's brightest colour.
 Colours are linear inside the kernels; tint and the environment image are display (sRGB) values.
@@ -29,21 +30,25 @@ import numpy as np
 
 from tifluid._ti import current_arch, init, threads, ti
 from tifluid.errors import BadInput
-from tifluid.render import LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _gamma_lut, _to_linear, unit
+from tifluid.render import (LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _gamma_lut, _to_linear,
+                            unit)
 
 BACKDROPS = ("checker", "sky", "image", "split")     # split: left half red, right half blue (for tests)
 CHECKER, SKY, IMAGE, SPLIT = range(4)
 
 LEAF = 4              # most triangles in a BVH leaf
-STACK = 32            # BVH traversal stack; median split keeps the depth near log2(F / LEAF)
+BALANCED_FROM = 32    # BVH levels split by the surface area heuristic; median splits below
+STACK = 64            # BVH traversal stack: more than the depth of any tree `build_bvh` makes
 RAYS = 8              # ray-tree stack: depth first it holds at most `bounces` + 1 rays, most far fewer
 MIN_WEIGHT = 1.0 / 512  # a branch carrying less light than this is dropped
 INF = 1e30            # no hit (yet)
 MISS = 3e30           # a ray that misses a box: beyond any hit, even none
 ROBUST = 1.0 + 4 * 2.0**-24   # a slab test's far distance times this never loses a box the ray grazes
-BOX_PAD = 1e-5        # leaf boxes grow by this fraction of their size (and of their distance from 0)
+EDGE_EPS = 1e-5       # triangles grow by this (barycentric) hair, so rounding leaves no crack between two
+BOX_PAD = 1e-4        # leaf boxes grow by this fraction of their size
+CONVEX_TOL = 1e-4     # a dent shallower than this fraction of an edge still counts as convex
 OFFSET = 1e-4         # secondary rays start this far (times the camera distance) off the surface
-PLANE_BEHIND = 1.0    # the backdrop plane is this many camera distances behind the target
+PLANE_BEHIND = 2.0    # the backdrop plane is this many camera distances behind the target
 CHECKS = 4.0          # checker squares per half height of the view at the plane
 
 CHECKER_COLOURS = (_to_linear((0.92, 0.92, 0.88)), _to_linear((0.16, 0.19, 0.25)))
@@ -66,15 +71,28 @@ Light = ti.types.struct(colour=ti.math.vec3, face=ti.i32)         # face: the pr
 # --------------------------------------------------------------------------------------------
 
 def build_bvh(vertices, faces, leaf=LEAF) -> dict:
-    """Median split on the longest axis of the centroids, flattened depth first.
+    """Top down: sort a node's triangles along the longest axis of their box centres and cut where the
+    surface area heuristic (each side's count times its box area) is least; deep down (a lopsided
+    mesh) cut at the median instead, which bounds the depth. Flattened depth first.
 
     Returns `order` (the faces in leaf order) and per node `right` (-1 for a leaf), `first`
     and `count` (0 for an inner node). A child's index is always above its parent's.
     """
-    faces = np.asarray(faces)
-    centroids = np.asarray(vertices, np.float64)[faces].mean(axis=1) if len(faces) else np.zeros((0, 3))
-    order = np.arange(len(faces), dtype=np.int32)
+    tri = np.asarray(vertices, np.float64)[np.asarray(faces)].reshape(-1, 3, 3)
+    tri_lo, tri_hi = tri.min(axis=1), tri.max(axis=1)
+    centre = (tri_lo + tri_hi) / 2
+    order = np.arange(len(tri), dtype=np.int32)
     right, first, count = [], [], []
+
+    def area(lo, hi):     # half the surface area of boxes (lo, hi)
+        e = hi - lo
+        return e[:, 0] * e[:, 1] + e[:, 1] * e[:, 2] + e[:, 2] * e[:, 0]
+
+    def cost_cut(idx):    # 1 + the cut index the heuristic likes best
+        left = area(np.minimum.accumulate(tri_lo[idx]), np.maximum.accumulate(tri_hi[idx]))[:-1]
+        rest = area(np.minimum.accumulate(tri_lo[idx][::-1]), np.maximum.accumulate(tri_hi[idx][::-1]))[::-1][1:]
+        i = np.arange(1, len(idx))
+        return 1 + int(np.argmin(i * left + (len(idx) - i) * rest))
 
     def split(lo, hi, depth):
         node = len(right)
@@ -83,20 +101,37 @@ def build_bvh(vertices, faces, leaf=LEAF) -> dict:
         count.append(hi - lo)
         if hi - lo <= leaf:
             return node, depth
-        c = centroids[order[lo:hi]]
+        c = centre[order[lo:hi]]
         axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
-        order[lo:hi] = order[lo:hi][np.argsort(c[:, axis], kind="stable")]
-        mid = (lo + hi) // 2
+        order[lo:hi] = idx = order[lo:hi][np.argsort(c[:, axis], kind="stable")]
+        mid = lo + (cost_cut(idx) if depth < BALANCED_FROM else (hi - lo) // 2)
         count[node] = 0
         _, d_left = split(lo, mid, depth + 1)          # the left child is node + 1
         right[node], d_right = split(mid, hi, depth + 1)
         return node, max(d_left, d_right)
 
-    depth = split(0, len(faces), 1)[1] if len(faces) else 0
-    if depth >= STACK:
-        raise BadInput(f"glass: a BVH {depth} levels deep exceeds the traversal stack ({STACK})")
+    depth = split(0, len(tri), 1)[1] if len(tri) else 0
     return {"order": order, "right": np.array(right, np.int32), "first": np.array(first, np.int32),
             "count": np.array(count, np.int32), "depth": depth}
+
+
+def opposite_vertices(faces):
+    """For face f and its edge m (corner m to corner m + 1): the far vertex of the face across that edge.
+    None unless every edge is met once each way (a closed, consistently wound surface)."""
+    faces = np.asarray(faces, np.int64)
+    if len(faces) == 0:
+        return None
+    a, b, c = faces, np.roll(faces, -1, axis=1), np.roll(faces, -2, axis=1)   # edge a->b, c opposite
+    n = int(faces.max()) + 1
+    edge, reverse = (a * n + b).ravel(), (b * n + a).ravel()
+    order = np.argsort(edge, kind="stable")
+    edges = edge[order]
+    if np.any(edges[1:] == edges[:-1]):
+        return None
+    at = np.minimum(np.searchsorted(edges, reverse), len(edges) - 1)
+    if not np.all(edges[at] == reverse):
+        return None
+    return c.ravel()[order[at]].reshape(-1, 3).astype(np.int32)
 
 
 @ti.data_oriented
@@ -112,15 +147,18 @@ class _Scene:
         self.tri = ti.Vector.field(3, ti.i32)          # faces as given (normals, volume)
         self.leaf_tri = ti.Vector.field(3, ti.i32)     # faces in leaf order ...
         self.face_id = ti.field(ti.i32)                # ... and their index in the faces given
+        self.opp = ti.Vector.field(3, ti.i32)          # far vertex across each edge (opposite_vertices)
         self.v0, self.e1, self.e2 = (ti.Vector.field(3, ti.f32) for _ in range(3))
-        fb.dense(ti.i, max_triangles).place(self.tri, self.leaf_tri, self.face_id, self.v0, self.e1, self.e2)
+        fb.dense(ti.i, max_triangles).place(self.tri, self.leaf_tri, self.face_id, self.opp, self.v0, self.e1,
+                                            self.e2)
         self.lo, self.hi = ti.Vector.field(3, ti.f32), ti.Vector.field(3, ti.f32)
         self.right, self.first, self.count = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
         fb.dense(ti.i, 2 * max_triangles).place(self.lo, self.hi, self.right, self.first, self.count)
         self.n_faces, self.n_nodes = ti.field(ti.i32), ti.field(ti.i32)
         self.volume, self.orient = ti.field(ti.f32), ti.field(ti.f32)
+        self.closed, self.convex = ti.field(ti.i32), ti.field(ti.i32)
         self.sigma = ti.Vector.field(3, ti.f32)        # absorption per unit length
-        fb.place(self.n_faces, self.n_nodes, self.volume, self.orient, self.sigma)
+        fb.place(self.n_faces, self.n_nodes, self.volume, self.orient, self.closed, self.convex, self.sigma)
         self.u = ti.field(ti.f32)
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
         self.ids = ti.field(ti.i32)
@@ -177,11 +215,15 @@ def load_image(path) -> np.ndarray:
 @ti.kernel
 def set_topology(s: ti.template(), faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
                  order: ti.types.ndarray(dtype=ti.i32, ndim=1), right: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                 first: ti.types.ndarray(dtype=ti.i32, ndim=1), count: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+                 first: ti.types.ndarray(dtype=ti.i32, ndim=1), count: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                 opp: ti.types.ndarray(dtype=ti.i32, ndim=1), closed: ti.i32):
     s.n_faces[None] = order.shape[0]
     s.n_nodes[None] = right.shape[0]
+    s.closed[None] = closed
     for f in range(order.shape[0]):
         s.tri[f] = ti.math.ivec3(faces[3 * f], faces[3 * f + 1], faces[3 * f + 2])
+        if closed:
+            s.opp[f] = ti.math.ivec3(opp[3 * f], opp[3 * f + 1], opp[3 * f + 2])
         g = order[f]
         s.leaf_tri[f] = ti.math.ivec3(faces[3 * g], faces[3 * g + 1], faces[3 * g + 2])
         s.face_id[f] = g
@@ -220,8 +262,19 @@ def upload(s: ti.template(), verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
 
 
 @ti.kernel
-def refit(s: ti.template()):
-    """The triangles in leaf order (as Moller-Trumbore wants them), then every box bottom-up."""
+def refit(s: ti.template(), shortcut: ti.i32):
+    """Is the drop convex; the triangles in leaf order (as Moller-Trumbore wants them); every box bottom-up."""
+    # Convex when each face has its neighbours' far vertices on or below its plane. Then a ray that
+    # leaves the drop cannot meet it again, and the tracer need not look.
+    s.convex[None] = s.closed[None] * shortcut
+    for f in range(s.n_faces[None]):
+        if s.closed[None]:
+            a = s.pos[s.tri[f][0]]
+            n = unit((s.pos[s.tri[f][1]] - a).cross(s.pos[s.tri[f][2]] - a)) * s.orient[None]
+            size = (s.pos[s.tri[f][1]] - a).norm()
+            for m in ti.static(range(3)):
+                if (s.pos[s.opp[f][m]] - a).dot(n) > CONVEX_TOL * size:
+                    ti.atomic_min(s.convex[None], 0)
     for k in range(s.n_faces[None]):
         i, j, l = s.leaf_tri[k]
         s.v0[k] = s.pos[i]
@@ -238,8 +291,9 @@ def refit(s: ti.template()):
                 for m in ti.static(range(3)):
                     p = s.pos[s.leaf_tri[k][m]]
                     lo, hi = ti.min(lo, p), ti.max(hi, p)
-            # Pad a little, so float rounding in the slab test never hides a triangle at a box face.
-            pad = BOX_PAD * ((hi - lo).max() + ti.max(ti.abs(lo), ti.abs(hi)).max())
+            # Pad a little, so that neither the triangles' EDGE_EPS nor float rounding in the slab
+            # test (about 1e-7 of the coordinates) ever puts a hit outside its box.
+            pad = BOX_PAD * (hi - lo).max() + 1e-6 * ti.max(ti.abs(lo), ti.abs(hi)).max()
             lo, hi = lo - pad, hi + pad
         else:
             a, b = node + 1, s.right[node]
@@ -269,7 +323,8 @@ def enter(s: ti.template(), node, o, inv_d):
 @ti.func
 def intersect(s: ti.template(), k, o, d):
     """Moller-Trumbore: t, u, v with o + t d = v0 + u e1 + v e2 (t = INF on a miss). Either side counts:
-    rays inside the drop hit it from within."""
+    rays inside the drop hit it from within. It is not watertight: a ray within rounding of a shared
+    edge can miss both triangles, so each one reaches EDGE_EPS past its edges."""
     t, u, v = INF, 0.0, 0.0
     p = d.cross(s.e2[k])
     det = s.e1[k].dot(p)
@@ -279,7 +334,7 @@ def intersect(s: ti.template(), k, o, d):
         u = a.dot(p) * inv
         q = a.cross(s.e1[k])
         v = d.dot(q) * inv
-        if u >= 0 and v >= 0 and u + v <= 1:
+        if u >= -EDGE_EPS and v >= -EDGE_EPS and u + v <= 1.0 + EDGE_EPS:
             t_hit = s.e2[k].dot(q) * inv
             if t_hit > 0:
                 t = t_hit
@@ -304,7 +359,7 @@ def closest(s: ti.template(), o, d):
                 h = intersect(s, k, o, d)
                 if h.t < best.t:
                     best = Hit(t=h.t, u=h.u, v=h.v, k=k)
-                elif h.t == best.t and h.t < INF:
+                elif h.t == best.t and h.t < INF:  # noqa: SIM102 (Taichi's `and` would read face_id[-1])
                     if s.face_id[k] < s.face_id[best.k]:
                         best = Hit(t=h.t, u=h.u, v=h.v, k=k)
             node = -1
@@ -412,6 +467,7 @@ def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(
     rd = ti.Matrix.zero(ti.f32, RAYS, 3)
     rw = ti.Matrix.zero(ti.f32, RAYS, 3)
     depth = ti.Vector([0] * RAYS, ti.i32)
+    leaves = ti.Vector([0] * RAYS, ti.i32)       # 1: the ray left a convex drop, it cannot meet it again
     for m in ti.static(range(3)):
         ro[0, m], rd[0, m], rw[0, m] = eye[m], view[m], 1.0
     n = 1
@@ -422,7 +478,9 @@ def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(
         d = ti.math.vec3(rd[n, 0], rd[n, 1], rd[n, 2])
         w = ti.math.vec3(rw[n, 0], rw[n, 1], rw[n, 2])
         level = depth[n]
-        h = closest(s, o, d)
+        h = Hit(t=INF, u=0.0, v=0.0, k=-1)
+        if not leaves[n]:
+            h = closest(s, o, d)
         if level == 0 and h.k >= 0:
             face = s.face_id[h.k]
         if h.k < 0:
@@ -458,6 +516,7 @@ def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(
                     for m in ti.static(range(3)):
                         ro[n, m], rd[n, m], rw[n, m] = bo[m], bd[m], bw[m]
                     depth[n] = level + 1
+                    leaves[n] = s.convex[None] and bd.dot(ng) > 0
                     n += 1
     return Light(colour=colour, face=face)
 
@@ -533,6 +592,7 @@ class Glass:
         self._faces = None            # the topology the BVH was built for
         self._image, self._image_key = _Image(np.zeros((1, 1, 3), np.float32)), None
         self.builds = 0               # BVH builds so far (refits are not counted)
+        self.skip_escapes = True      # False: trace rays that leave a convex drop too (for tests)
         self.depth = 0
 
     def _reserve(self, n_vertices, n_faces):
@@ -553,14 +613,16 @@ class Glass:
         s = self._scene
         if self._faces is None or not np.array_equal(self._faces, f):
             bvh = build_bvh(v, f)
-            set_topology(s, f.reshape(-1), bvh["order"], bvh["right"], bvh["first"], bvh["count"])
+            opp = opposite_vertices(f)
+            set_topology(s, f.reshape(-1), bvh["order"], bvh["right"], bvh["first"], bvh["count"],
+                         np.zeros(3, np.int32) if opp is None else opp.reshape(-1), int(opp is not None))
             self._faces, self.depth = f.copy(), bvh["depth"]
             self.builds += 1
         if uniforms is None:
             uniforms = np.zeros(N_UNIFORMS, np.float32)
             uniforms[U_TINT:U_TINT + 3] = 1.0
         upload(s, (v if len(v) else np.zeros((1, 3), np.float32)).reshape(-1), uniforms)
-        refit(s)
+        refit(s, int(self.skip_escapes))
 
     def render(self, vertices, faces, camera=None, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
                backdrop="checker", environment=None, progress=False) -> np.ndarray:

@@ -10,7 +10,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import trimesh
 
 from .errors import BadInput
 
@@ -23,11 +22,18 @@ def _out(vertices, faces):
 
 def _subdivide(vertices, faces, times: int, onto_sphere: bool):
     """Split every triangle into four at its edge midpoints, `times` times."""
+    v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
     for _ in range(times):
-        vertices, faces = trimesh.remesh.subdivide(vertices, faces)
+        corner_pairs = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        pairs, mid = np.unique(corner_pairs, axis=0, return_inverse=True)
+        mid = mid.reshape(-1, 3) + len(v)  # the new vertex on edges ab, bc, ca of each face
+        v = np.vstack([v, (v[pairs[:, 0]] + v[pairs[:, 1]]) / 2])
         if onto_sphere:
-            vertices = vertices / np.linalg.norm(vertices, axis=1, keepdims=True)
-    return vertices, faces
+            v = v / np.linalg.norm(v, axis=1, keepdims=True)
+        a, b, c = f.T
+        ab, bc, ca = mid.T
+        f = np.concatenate([np.stack(t, axis=1) for t in ((a, ab, ca), (ab, b, bc), (ca, bc, c), (ab, bc, ca))])
+    return v, f
 
 
 def octasphere(level: int = 3):
@@ -42,9 +48,17 @@ def octasphere(level: int = 3):
 
 
 def icosphere(subdivisions: int = 3):
-    """The near-equilateral polyhedron: an icosahedron subdivided and projected onto the unit sphere."""
-    m = trimesh.creation.icosphere(subdivisions=subdivisions)
-    return _out(m.vertices, m.faces)
+    """The near-equilateral polyhedron: an icosahedron subdivided and pushed onto the unit sphere.
+
+    10·4^k + 2 vertices: 642 at 3, 2562 at 4, 10242 at 5.
+    """
+    t = (1 + 5**0.5) / 2
+    v = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t],
+                  [0, -1, -t], [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], float)
+    f = np.array([[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4],
+                  [11, 10, 2], [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8],
+                  [3, 8, 9], [4, 9, 5], [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]])
+    return _out(*_subdivide(v / np.linalg.norm(v, axis=1, keepdims=True), f, subdivisions, onto_sphere=True))
 
 
 def uv_sphere(rings: int = 16, segments: int = 16):
@@ -76,9 +90,11 @@ def uv_sphere(rings: int = 16, segments: int = 16):
 
 
 def box(subdivisions: int = 3):
-    """A unit cube (side 2, centred) whose 12 triangles are subdivided `subdivisions` times."""
-    m = trimesh.creation.box(extents=(2, 2, 2))
-    return _out(*_subdivide(m.vertices, m.faces, subdivisions, onto_sphere=False))
+    """A cube of side 2, centred, its 12 triangles subdivided `subdivisions` times."""
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], float)
+    f = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
+                  [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
+    return _out(*_subdivide(v, f, subdivisions, onto_sphere=False))
 
 
 def ellipsoid(a: float = 1.0, b: float = 1.0, c: float = 2.0, subdivisions: int = 3):
@@ -94,6 +110,8 @@ def load(path: str | os.PathLike):
         raise BadInput(f"{path}: mesh file not found")
     if path.stat().st_size == 0:
         raise BadInput(f"{path}: mesh file is empty")
+    import trimesh  # imported here: it takes half a second, and generated meshes don't need it
+
     try:
         mesh = trimesh.load(path, force="mesh", process=True)
     except Exception as exc:  # trimesh raises many types for unreadable files
@@ -136,12 +154,16 @@ def validate(vertices, faces, source: str = "mesh") -> None:
                        "two faces); expected a closed surface")
     if len(np.unique(directed, axis=0)) != len(directed):
         raise BadInput(f"{source}: faces are not consistently wound; expected every edge used once in each direction")
-    labels = trimesh.graph.connected_component_labels(undirected, node_count=len(vertices))
     used = np.unique(faces)
     if len(used) != len(vertices):
         raise BadInput(f"{source}: {len(vertices) - len(used)} vertices belong to no face")
-    if len(np.unique(labels)) != 1:
-        raise BadInput(f"{source}: has {len(np.unique(labels))} separate components; expected one droplet")
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    graph = coo_matrix((np.ones(len(undirected)), tuple(undirected.T)), shape=(len(vertices),) * 2)
+    count = connected_components(graph, directed=False)[0]
+    if count != 1:
+        raise BadInput(f"{source}: has {count} separate components; expected one droplet")
 
 
 def signed_volume(vertices, faces) -> float:

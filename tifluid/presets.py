@@ -211,7 +211,17 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
     preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
     _check_mesh(preset, data.get("mesh", {}))
+    _check_files(preset)
     return preset
+
+
+def _check_files(preset: Preset) -> None:
+    r = preset.render
+    if r.backdrop == "image":
+        path = Path(preset.base_dir, r.environment)
+        if not r.environment or not path.is_file():
+            raise BadInput(f"{preset.source}: [render] environment: expected an image file for backdrop 'image', "
+                           f"not found: {path}")
 
 
 def _check_mesh(preset: Preset, given: dict) -> None:

@@ -123,11 +123,10 @@ def metrics_csv(rows) -> str:
 
 
 def versions() -> dict:
-    import taichi
-    import trimesh
+    from importlib.metadata import version
 
-    return {"tifluid": __version__, "taichi": ".".join(map(str, taichi.__version__)), "numpy": np.__version__,
-            "trimesh": trimesh.__version__, "python": platform.python_version(), "platform": platform.platform()}
+    return {"tifluid": __version__, "taichi": version("taichi"), "numpy": np.__version__,
+            "trimesh": version("trimesh"), "python": platform.python_version(), "platform": platform.platform()}
 
 
 @contextmanager
