@@ -21,9 +21,12 @@ DTYPES = {"f32": ti.f32, "f64": ti.f64}
 def init(arch: str = "cpu", threads: int | None = None) -> str:
     """Start Taichi once per process and return the arch it really runs on ("x64", "cuda", ...).
 
-    A later call with the same arguments is free. A call asking for another arch or thread
-    count restarts Taichi, which invalidates every field made before: only do that between jobs.
+    A later call with the same arch, and the same or no thread count, is free. A call asking
+    for another arch or thread count restarts Taichi, which invalidates every field made
+    before: only do that between jobs.
     """
+    if _state and not threads and _state["want"][0] == arch:
+        return _state["arch"]  # no thread count asked for: whatever is running will do
     want = (arch, threads or 0)
     if _state.get("want") == want:
         return _state["arch"]
