@@ -8,7 +8,6 @@ frame, the viewer's frames per second, and the paper preset end to end.
 """
 import json
 import os
-import statistics
 import subprocess
 import sys
 import tempfile
@@ -25,7 +24,8 @@ ICO_SUBDIVISIONS = {642: 3, 2562: 4, 10242: 5, 40962: 6, 163842: 7, 655362: 8}
 
 
 def timed(fn, min_seconds=0.5, max_calls=100) -> float:
-    """Median seconds per call after one warm-up call (which also compiles kernels)."""
+    """Best seconds per call after one warm-up call (which also compiles kernels). The best, not
+    the median: on a shared machine other work only ever adds time."""
     fn()
     samples, start = [], time.perf_counter()
     while len(samples) < max_calls and (len(samples) < 3 or time.perf_counter() - start < min_seconds):
@@ -34,7 +34,7 @@ def timed(fn, min_seconds=0.5, max_calls=100) -> float:
         samples.append(time.perf_counter() - t)
         if samples[-1] > 2 * min_seconds:
             break  # slow cases: one timed call is enough
-    return statistics.median(samples)
+    return min(samples)
 
 
 def droplet(n: int):
@@ -222,7 +222,8 @@ def _fmt(x, unit="") -> str:
 
 
 def table(result: dict) -> str:
-    lines = [f"tifluid bench: {result['cpu_count']} cores, load average {result['load_average']:.2f}", "",
+    lines = [f"tifluid bench: {result['cpu_count']} cores, load average {result['load_average']:.2f}; "
+             "times are the best of repeated calls", "",
              f"{'N':>8} {'direct ms':>10} {'BH ms':>9} {'BH speed-up':>11} {'direct pairs/s':>15} {'numpy ms':>9}"]
     for r in result["steps"]:
         speedup = r["direct_ms"] / r["barnes_hut_ms"] if r.get("direct_ms") and r.get("barnes_hut_ms") else None

@@ -231,7 +231,7 @@ def simulate(member: Member, keep: set, progress: bool):
     rows = [metrics.shape_metrics(vertices, faces) | {"step": 0}]
     snapshots = {0: vertices}
     status, message, prev = "done", "", vertices
-    bar = _bar(progress, preset.run.steps, member.name)
+    bar = runner.progress_bar(progress, preset.run.steps, desc=member.name)
     try:
         while sim.step_count < preset.run.steps:
             try:
@@ -250,20 +250,6 @@ def simulate(member: Member, keep: set, progress: bool):
         sim.close()
     snapshots[rows[-1]["step"]] = prev
     return rows, snapshots, np.asarray(faces), status, message
-
-
-def _bar(enabled: bool, total: int, name: str):
-    if not enabled:
-        class _Off:
-            def update(self, n):
-                pass
-
-            def close(self):
-                pass
-        return _Off()
-    from tqdm import tqdm
-
-    return tqdm(total=total, file=sys.stderr, unit="step", desc=name, dynamic_ncols=True, leave=False)
 
 
 def sheet_steps(final_step: int) -> list:

@@ -193,7 +193,7 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
     frames = _frame_sink(preset, out, vertices, faces, resume_frames=state["frames"])
     flag: dict = {}
     status, timings = "done", {"simulate_s": 0.0, "metrics_s": 0.0, "render_s": 0.0}
-    bar = _progress(progress, preset.run.steps, sim.step_count)
+    bar = progress_bar(progress, preset.run.steps, sim.step_count)
     try:
         with stop_on_signals(flag):
             while sim.step_count < preset.run.steps:
@@ -278,12 +278,14 @@ class _NoProgress:
         pass
 
 
-def _progress(enabled: bool, total: int, initial: int):
+def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None = None):
+    """A tqdm bar on stderr (stdout is for data), or one that does nothing."""
     if not enabled:
         return _NoProgress()
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=initial, file=sys.stderr, unit="step", dynamic_ncols=True, leave=False)
+    return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="step", dynamic_ncols=True,
+                leave=False)
 
 
 class _FrameSink:

@@ -112,12 +112,9 @@ class Viewer:
     # --- what the keys and sliders do ---
 
     def reset(self) -> None:
-        """Back to the starting mesh at step 0 (a diverged Simulation keeps its error flag: rebuild it)."""
-        if self.diverged:
-            self.rebuild()
-        else:
-            self.sim.set_vertices(self.start)
-            self.sim.step_count = 0
+        """Back to the starting mesh at step 0 (this also clears a divergence)."""
+        self.sim.set_vertices(self.start)
+        self.sim.step_count = 0
         self.poked, self.diverged = False, None
         self.metrics = self.measure()
 
