@@ -8,6 +8,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -207,6 +208,10 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
             raise BadInput(f"{source}: [{key}] must be a table of keys, got {value!r}")
         if key in ("name", "description") and not isinstance(value, str):
             raise BadInput(f"{source}: {key}: expected a string, got {value!r}")
+    # The name becomes a folder (out/<name>, a report's member folders): it must not climb out.
+    if "name" in data and not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", data["name"]):
+        raise BadInput(f"{source}: name: expected letters, digits, '_', '-' or '.' (a folder name), "
+                       f"got {data['name']!r}")
     sections = {name: _section(cls, data.get(name, {}), f"{source}: [{name}]") for name, cls in SECTIONS.items()}
     preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
