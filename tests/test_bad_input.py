@@ -1,4 +1,5 @@
 """Every bad input: exit code 2, one line naming the file and what was expected, nothing written."""
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -32,7 +33,8 @@ def test_bad_preset_exits_2_with_one_line(path, tmp_path, capsys):
     lines = stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith("tifluid: error: ")
     assert "Traceback" not in stderr
-    assert path.name in lines[0] or path.stem.replace("mesh_file_", "") in lines[0]
+    mesh_file = re.search(r'path = "(\w[^"]*)"', path.read_text(errors="replace"))  # a bad mesh is named instead
+    assert path.name in lines[0] or (mesh_file and mesh_file.group(1) in lines[0])
     assert not out.exists()
 
 

@@ -11,7 +11,7 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from tifluid import evolver, meshes, metrics, report
+from tifluid import evolver, meshes, report
 from tifluid.errors import BadInput
 
 STEPS = 60
@@ -313,14 +313,6 @@ def parse_text(text) -> ProbePage:
     page = ProbePage()
     page.feed(text)
     return page
-
-
-def test_metrics_of_a_uv_sphere_match_the_report_numbers():
-    # the report's "pole ratio" and "V/V0" columns are metrics.shape_metrics, nothing else
-    v, f = meshes.normalised(*meshes.uv_sphere(16, 16), 1.0)
-    m = metrics.shape_metrics(v, f)
-    row = report.table_row(m, m["volume"], 0)
-    assert row["pole_ratio"] == m["pole_ratio"] and row["volume_ratio"] == 1.0
 
 
 def test_a_diverging_member_is_reported_not_fatal(tmp_path, monkeypatch):

@@ -43,7 +43,7 @@ def test_paper_run_writes_frames_video_metrics_and_mesh(paper_run):
     assert (len(mesh.vertices), len(mesh.faces)) == (258, 512) and mesh.is_watertight
     record = json.loads((paper_run / "run.json").read_text())
     assert record["status"] == "done" and record["step"] == 100 and record["frames"] == 100
-    assert record["preset"]["mesh"]["kind"] == "octasphere" and record["arch"] == "x64"
+    assert record["preset"]["mesh"]["kind"] == "octasphere" and record["arch"] in ("x64", "arm64")
     assert set(record["versions"]) >= {"tifluid", "taichi", "numpy", "trimesh", "python"}
     assert record["threads"] >= 1 and record["timings"]["total_s"] > 0
     assert not list(paper_run.rglob(".*tmp*")), "temporary files left behind"
@@ -138,3 +138,31 @@ def test_render_command_renders_a_final_mesh(paper_run, tmp_path, capsys):
     image = iio.imread(png)
     assert image.shape == (90, 120, 3)
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 20  # shaded facets and lines, not a blank
+
+
+def test_a_failure_mid_run_is_recorded_as_failed(tmp_path, monkeypatch):
+    from tifluid import solver
+
+    real_step, calls = solver.Simulation.step, []
+
+    def failing_step(self, n=1):
+        calls.append(1)
+        if len(calls) == 5:
+            raise RuntimeError("disk on fire")
+        return real_step(self, n)
+
+    monkeypatch.setattr(solver.Simulation, "step", failing_step)
+    out = tmp_path / "f"
+    with pytest.raises(RuntimeError, match="disk on fire"):
+        runner.run(presets.load(str(HERE / "presets/slow.toml"), ["run.steps=20"]), out, progress=False)
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and record["step"] == 4
+    assert len((out / "metrics.csv").read_text().splitlines()) == 6
+    assert not (out / "final.ply").exists()
+
+
+def test_resume_without_frames_cannot_rebuild_the_video(tmp_path, capsys):
+    code = main(["run", str(HERE / "presets/slow.toml"), "--out", str(tmp_path / "v"), "--resume", "--quiet",
+                 "--set", "output.frames=false"])
+    assert code == 2 and "frames = true" in capsys.readouterr().err
+    assert not (tmp_path / "v").exists()

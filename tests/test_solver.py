@@ -143,3 +143,25 @@ def test_new_constants_match_a_fresh_simulation_bit_for_bit():
     live.step(5)
     fresh.step(5)
     assert live.vertices.tobytes() == fresh.vertices.tobytes()
+
+
+def test_a_closed_simulation_refuses_use_instead_of_crashing():
+    v, f = meshes.icosphere(0)
+    sim = Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1)
+    sim.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        sim.step()
+    with pytest.raises(RuntimeError, match="closed"):
+        sim.vertices
+
+
+def test_taichi_is_not_restarted_under_live_simulations():
+    from tifluid import _ti
+    from tifluid.errors import BadInput
+
+    v, f = meshes.icosphere(0)
+    sim = Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1)
+    with pytest.raises(BadInput, match="already runs"):
+        Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1, threads=_ti.threads() + 1)
+    sim.step()  # still alive
+    sim.close()

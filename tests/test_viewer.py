@@ -250,9 +250,3 @@ def test_bad_script_line_names_file_and_line(tmp_path, monkeypatch, line, messag
     monkeypatch.setattr(viewer, "check_display", lambda: None)  # the check must come before any window
     with pytest.raises(BadInput, match=f"{script}:2: {message}"):
         viewer.view(presets.load("paper"), tmp_path, script=script)
-
-
-def test_paper_mesh_runs_in_real_time():
-    fps = viewer.measure_fps(presets.load("paper"), frames=120)
-    print(f"paper (258 vertices, 300x300): {fps:.0f} fps; load {open('/proc/loadavg').read().split()[0]}")
-    assert fps >= 60

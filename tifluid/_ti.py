@@ -7,11 +7,14 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
 import taichi as ti  # noqa: E402
+
+from .errors import BadInput  # noqa: E402
 
 _state: dict = {}
 
@@ -21,27 +24,40 @@ DTYPES = {"f32": ti.f32, "f64": ti.f64}
 def init(arch: str = "cpu", threads: int | None = None) -> str:
     """Start Taichi once per process and return the arch it really runs on ("x64", "cuda", ...).
 
-    A later call with the same arch, and the same or no thread count, is free. A call asking
-    for another arch or thread count restarts Taichi, which invalidates every field made
-    before: only do that between jobs.
+    A later call with the same arch, and the same or no thread count, is free. Taichi cannot
+    change arch or threads without destroying every field made so far, so asking for another
+    is a BadInput, not a silent restart.
     """
-    if _state and not threads and _state["want"][0] == arch:
-        return _state["arch"]  # no thread count asked for: whatever is running will do
-    want = (arch, threads or 0)
-    if _state.get("want") == want:
-        return _state["arch"]
     if _state:
-        ti.reset()
-    kwargs = dict(arch=ti.gpu if arch == "gpu" else ti.cpu, offline_cache=True,
-                  default_fp=ti.f32, log_level=ti.WARN)
+        if _state["want"][0] != arch or (threads and threads != _state["want"][1]):
+            running = f"{_state['want'][0]} with {_state['want'][1] or 'all'} threads"
+            raise BadInput(f"run.arch / run.threads: Taichi already runs on {running} in this process; "
+                           f"expected the same (got {arch} with {threads or 'all'} threads)")
+        return _state["arch"]
+    kwargs = dict(arch=_gpu() if arch == "gpu" else ti.cpu, offline_cache=True, default_fp=ti.f32,
+                  log_level=ti.WARN)
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
     # ti.init prints "[Taichi] Starting on arch=..." to stdout, which is for data; the arch
     # it starts on is returned (and recorded in run.json) instead.
     with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
         ti.init(**kwargs)
-    _state.update(want=want, arch=ti.lang.impl.current_cfg().arch.name)
+    _state.update(want=(arch, threads or 0), arch=ti.lang.impl.current_cfg().arch.name)
     return _state["arch"]
+
+
+def _gpu():
+    """CUDA, else Vulkan, else the CPU with a note. Not `ti.gpu`: its OpenGL probe can crash the
+    process on a machine without a GPU."""
+    from taichi._lib import core
+
+    with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+        if core.with_cuda():
+            return ti.cuda
+        if core.with_vulkan():
+            return ti.vulkan
+    print("tifluid: no CUDA or Vulkan GPU found; running on the CPU", file=sys.stderr)
+    return ti.cpu
 
 
 def current_arch() -> str | None:

@@ -128,19 +128,12 @@ def raster_ms(triangles_subdiv: int = 3, size: int = 300) -> float:
 
 
 def viewer_fps(quick: bool) -> dict:
-    """The interactive loop (one step + one 300x300 render a frame), without a window."""
-    import copy
-
+    """The interactive loop (one step + one 300x300 render a frame), without a window: {N: fps}."""
     from . import presets
-    from .viewer import measure_fps
+    from .viewer import fps_rows
 
-    paper = presets.load("paper")
-    out = {258: measure_fps(paper, frames=100 if quick else 300, max_seconds=3 if quick else 10)}
-    for subdivisions, n in ((4, 2562), (5, 10242)):
-        p = copy.deepcopy(paper)
-        p.mesh.kind, p.mesh.subdivisions = "icosphere", subdivisions
-        out[n] = measure_fps(p, frames=50 if quick else 200, max_seconds=3 if quick else 10)
-    return out
+    rows = fps_rows(presets.load("paper"), frames=60 if quick else 200, max_seconds=3 if quick else 10)
+    return {n: fps for _, n, fps in rows}
 
 
 def threads_worker(n: int, threads: int) -> None:
@@ -223,7 +216,7 @@ def _fmt(x, unit="") -> str:
 
 def table(result: dict) -> str:
     lines = [f"tifluid bench: {result['cpu_count']} cores, load average {result['load_average']:.2f}; "
-             "times are the best of repeated calls", "",
+             "simulation times are the best of repeated calls, glass the median", "",
              f"{'N':>8} {'direct ms':>10} {'BH ms':>9} {'BH speed-up':>11} {'direct pairs/s':>15} {'numpy ms':>9}"]
     for r in result["steps"]:
         speedup = r["direct_ms"] / r["barnes_hut_ms"] if r.get("direct_ms") and r.get("barnes_hut_ms") else None

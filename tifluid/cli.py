@@ -19,6 +19,12 @@ class _Parser(argparse.ArgumentParser):
         raise BadInput(f"{self.prog}: {message}")
 
 
+def _positive(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
+
+
 def _preset_args(p, out_default="out/<preset name>"):
     p.add_argument("preset", help="a preset file, or the name of a shipped preset (see `tifluid presets`)")
     p.add_argument("--out", type=Path, help=f"output folder (default {out_default})")
@@ -33,7 +39,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("run", help="simulate a preset and write run.json, metrics.csv, final.ply, frames/, video.mp4")
     _preset_args(p)
-    p.add_argument("--steps", type=int, help="number of steps (same as --set run.steps=N)")
+    p.add_argument("--steps", type=_positive, help="number of steps (same as --set run.steps=N)")
     p.add_argument("--overwrite", action="store_true", help="replace what an earlier run left in --out")
     p.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
 
@@ -60,7 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--script", type=Path, help="run the commands in this file (see tifluid.viewer)")
     p.add_argument("--fps", action="store_true",
                    help="no window: print frames per second of step + render for the preset and icospheres 4, 5")
-    p.add_argument("--frames", type=int, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
+    p.add_argument("--frames", type=_positive, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
 
     p = sub.add_parser("bench", help="measure simulation, Barnes-Hut, threads, raster and end-to-end speed")
     p.add_argument("--quick", action="store_true", help="small sizes only (under a minute)")
@@ -134,7 +140,8 @@ def cmd_presets(args) -> int:
     for path in presets.shipped():
         data = presets.read_toml(path)
         kind = "report" if "report" in data else "run"
-        print(f"{path.stem:<18} {kind:<7} {str(data.get('description', '')).splitlines()[0]}")
+        lines = str(data.get("description", "")).splitlines() or [""]
+        print(f"{path.stem:<18} {kind:<7} {lines[0]}")
     return 0
 
 
@@ -149,6 +156,12 @@ def main(argv=None) -> int:
     except TifluidError as exc:
         print(f"tifluid: error: {exc}", file=sys.stderr)
         return exc.exit_code
+    except BrokenPipeError:  # `tifluid presets | head`: the reader left; nothing to say
+        sys.stderr.close()
+        return 0
+    except OSError as exc:  # a path the user gave that cannot be written or read
+        print(f"tifluid: error: {exc.filename or ''}: {exc.strerror or exc}".replace(": : ", ": "), file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("tifluid: interrupted", file=sys.stderr)
         return 130

@@ -20,6 +20,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .meshes import signed_volume
+
 COMMAND = "evolver"
 ITERATIONS = 500
 TIMEOUT_S = 120.0
@@ -46,8 +48,7 @@ def datafile(vertices, faces) -> str:
                 ids[key] = len(edges)
             loop.append(ids[key] if a < b else -ids[key])  # stored low -> high; negative runs it backwards
         loops.append(loop)
-    tri = v[f]
-    volume = float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6)
+    volume = signed_volume(v, f)
     sign = "" if volume >= 0 else "-"  # faces must point out of the body
     lines = ["// written by tifluid: one closed body at fixed volume, surface tension 1", "", "vertices"]
     lines += [f"{i + 1} {x:.17g} {y:.17g} {z:.17g}" for i, (x, y, z) in enumerate(v)]

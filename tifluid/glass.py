@@ -30,8 +30,8 @@ import numpy as np
 
 from tifluid._ti import current_arch, init, threads, ti
 from tifluid.errors import BadInput
-from tifluid.render import (LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _gamma_lut, _to_linear,
-                            unit)
+from tifluid.render import (LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _gamma_lut, _to_linear, unit,
+                            vec3_at)
 
 BACKDROPS = ("checker", "sky", "image", "split")     # split: left half red, right half blue (for tests)
 CHECKER, SKY, IMAGE, SPLIT = range(4)
@@ -304,11 +304,6 @@ def refit(s: ti.template(), shortcut: ti.i32):
 # --------------------------------------------------------------------------------------------
 # Intersection
 # --------------------------------------------------------------------------------------------
-
-@ti.func
-def vec3_at(u: ti.template(), k: ti.template()):
-    return ti.math.vec3(u[k], u[k + 1], u[k + 2])
-
 
 @ti.func
 def enter(s: ti.template(), node, o, inv_d):

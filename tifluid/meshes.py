@@ -13,9 +13,6 @@ import numpy as np
 
 from .errors import BadInput
 
-MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
-
-
 def _out(vertices, faces):
     return np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int32)
 
@@ -197,9 +194,8 @@ def edge_lengths(vertices, faces) -> np.ndarray:
 
 def normalised(vertices, faces, radius: float = 1.0):
     """The mesh centred on its solid centroid and scaled to the radius of a sphere of equal volume."""
-    vertices = np.asarray(vertices, float)
-    tri = vertices[faces]
-    vol6 = np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2]))
-    centroid = (vol6[:, None] * tri.sum(axis=1)).sum(axis=0) / (4 * vol6.sum())
-    equal_volume_radius = (3 * vol6.sum() / 6 / (4 * np.pi)) ** (1 / 3)
-    return _out((vertices - centroid) * (radius / equal_volume_radius), faces)
+    from .metrics import solid_moments
+
+    volume, centroid, _ = solid_moments(vertices, faces)
+    equal_volume_radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius), faces)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import json
 import math
 import re
 import sys
@@ -21,7 +22,10 @@ else:  # pragma: no cover
 
 from .errors import BadInput
 
-PRESET_DIR = Path(__file__).resolve().parent.parent / "presets"
+# The checkout's presets/ (editable install), else the copy a plain `pip install .` puts in share/.
+PRESET_DIR = next((d for d in (Path(__file__).resolve().parent.parent / "presets",
+                               Path(sys.prefix) / "share" / "tifluid" / "presets") if d.is_dir()),
+                  Path(__file__).resolve().parent.parent / "presets")
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
@@ -330,4 +334,4 @@ def _toml(value) -> str:
         return repr(value)
     if isinstance(value, list):
         return "[" + ", ".join(_toml(v) for v in value) + "]"
-    return '"' + str(value).replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return json.dumps(str(value), ensure_ascii=False)  # a JSON string is a TOML basic string

@@ -587,16 +587,10 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
 
 
 def render_file(mesh_path, out_png, **kwargs) -> np.ndarray:
-    """Render any mesh trimesh reads to a PNG (written atomically); returns the image."""
-    import trimesh
+    """Render a mesh file (any closed mesh `tifluid.meshes.load` accepts) to a PNG, written atomically."""
+    from tifluid import meshes
 
-    try:
-        mesh = trimesh.load(str(mesh_path), force="mesh")
-    except Exception as e:  # trimesh raises many kinds
-        raise BadInput(f"{mesh_path}: cannot read a mesh ({e})") from None
-    if not hasattr(mesh, "faces") or len(mesh.faces) == 0:
-        raise BadInput(f"{mesh_path}: expected a triangle mesh, found no faces")
-    image = render(mesh.vertices, mesh.faces, **kwargs)
+    image = render(*meshes.load(mesh_path), **kwargs)
     write_png(out_png, image)
     return image
 

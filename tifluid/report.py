@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, evolver, fileio, metrics, presets
+from . import __version__, evolver, fileio, metrics, presets, runner
 from .errors import BadInput, Diverged
 
 DEFAULT_PRESET = "compare-topology"
@@ -44,6 +44,7 @@ ROUND_AXIS = 1.03        # round: axis ratio at most this ...
 ROUND_SPHERICITY = 0.97  # ... and sphericity at least this
 PROLATE = 1.1            # pole ratio at least this: stretched along the pole (z) axis
 OBLATE = 0.9             # pole ratio at most this: flattened at the poles
+BUMPY = 0.03             # a round shape whose vertex radii vary more than this is called out (the octasphere: 0.055)
 
 TABLE = (("pole_ratio", "pole ratio"), ("axis_ratio", "axis ratio"), ("sphericity", "sphericity"),
          ("radius_deviation", "radius dev."), ("edge_cv", "edge-length CV"), ("volume_ratio", "V/V0"))
@@ -207,7 +208,11 @@ def verdict(final: dict, start: dict | None = None) -> dict:
     kind = shape_kind(final)
     verb = "stays" if start is not None and shape_kind(start) == kind else "becomes"
     pole, ax, sph = _ratio(final["pole_ratio"]), _ratio(final["axis_ratio"]), fmt(final["sphericity"])
-    text = {"round": f"{verb} round: sphericity {sph}, axis ratio {ax}",
+    bumps = final.get("radius_deviation") or 0.0
+    round_text = (f"{verb} round: sphericity {sph}, axis ratio {ax}" if bumps <= BUMPY else
+                  f"{verb} round overall (sphericity {sph}, axis ratio {ax}) but bulges at its low-degree "
+                  f"vertices: radius deviation {bumps:.3f}")
+    text = {"round": round_text,
             "prolate": f"{verb} prolate along the pole axis: pole ratio {pole}",
             "oblate": f"{verb} oblate, flattened at the poles: pole ratio {pole}",
             "uneven": f"{verb} uneven: axis ratio {ax}, pole ratio {pole}, sphericity {sph}"}[kind]
@@ -223,32 +228,25 @@ def table_row(row: dict, volume0: float, label) -> dict:
 
 def simulate(member: Member, keep: set, progress: bool):
     """Run one member: (rows, snapshots {step: vertices}, faces, status, message)."""
-    from . import runner
-
     preset = member.preset
     vertices, faces = runner.build_mesh(preset)
     sim = runner.build_simulation(preset, vertices, faces)
     rows = [metrics.shape_metrics(vertices, faces) | {"step": 0}]
     snapshots = {0: vertices}
-    status, message, prev = "done", "", vertices
+    status, message, last = "done", "", vertices
     bar = runner.progress_bar(progress, preset.run.steps, desc=member.name)
     try:
-        while sim.step_count < preset.run.steps:
-            try:
-                sim.step()
-            except Diverged as exc:
-                status, message = "diverged", str(exc)
-                break
-            v = sim.vertices
-            rows.append(metrics.shape_metrics(v, faces, prev) | {"step": sim.step_count})
-            prev = v
-            if sim.step_count in keep:
-                snapshots[sim.step_count] = v
+        for last, row in runner.relaxation(sim, faces, preset.run.steps, vertices):
+            rows.append(row)
+            if row["step"] in keep:
+                snapshots[row["step"]] = last
             bar.update(1)
+    except Diverged as exc:
+        status, message = "diverged", str(exc)
     finally:
         bar.close()
         sim.close()
-    snapshots[rows[-1]["step"]] = prev
+    snapshots[rows[-1]["step"]] = last
     return rows, snapshots, np.asarray(faces), status, message
 
 
@@ -267,7 +265,7 @@ def render_member(member: Member, faces, snapshots: dict, steps: list) -> dict:
     r = member.preset.render
     everything = np.vstack([snapshots[s] for s in sorted(snapshots)])
     camera = render.Camera.framing(everything, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov)
-    style = dict(shading=r.shading, wireframe=True, background=tuple(r.background), colour=tuple(r.colour))
+    style = runner.render_style(member.preset) | {"wireframe": True}
     with render.Renderer(IMAGE_SIZE, IMAGE_SIZE, ssaa=2) as renderer:
         return {s: renderer.render(snapshots[s], faces, camera, **style) for s in steps}
 
@@ -462,7 +460,7 @@ def _evolver_entry(vertices, faces, start: dict, volume0: float, iterations: int
         return {"status": "not installed", "text": NOT_INSTALLED, "kind": None, "metrics": None, "table": None}
     found = evolver.minimise(vertices, faces, iterations=iterations)
     if found is None:
-        return {"status": "failed", "text": "Surface Evolver failed (see stderr)", "kind": None, "metrics": None,
+        return {"status": "failed", "text": "Surface Evolver did not finish (error or timeout)", "kind": None, "metrics": None,
                 "table": None}
     m = _clean(metrics.shape_metrics(found, faces))
     v = verdict(m, start)

@@ -172,13 +172,33 @@ def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
             png.unlink()
 
 
+def relaxation(sim: Simulation, faces, until: int, previous):
+    """Step `sim` up to step `until`, yielding (vertices, metrics row) after each step.
+    `previous` is the state before the next step. Raises Diverged."""
+    while sim.step_count < until:
+        sim.step()
+        v = sim.vertices
+        yield v, metrics.shape_metrics(v, faces, previous, sim.edges) | {"step": sim.step_count}
+        previous = v
+
+
 def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, argv=None) -> RunResult:
     """Run a preset into the folder `out`; returns how it ended (it raises only BadInput)."""
     out = Path(out)
     vertices, faces = build_mesh(preset)  # validation first: nothing is written for a bad preset
+    if resume and preset.output.video and not preset.output.frames:
+        raise BadInput(f"{preset.source}: [output] frames: --resume rebuilds the video from the frames on disk; "
+                       "expected frames = true")
     prepare_out(out, overwrite, resume)
     started = time.perf_counter()
     sim = build_simulation(preset, vertices, faces)
+    try:
+        return _run(preset, out, sim, vertices, faces, resume, progress, argv, started)
+    finally:
+        sim.close()
+
+
+def _run(preset, out, sim, vertices, faces, resume, progress, argv, started) -> RunResult:
     record = {"status": "running", "step": 0, "steps": preset.run.steps, "preset": preset.to_dict(),
               "command": list(argv) if argv else None, "versions": versions(), "arch": sim.arch,
               "threads": _ti.threads(), "dtype": sim.dtype,
@@ -188,59 +208,60 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
     state = {"rows": [metrics.shape_metrics(vertices, faces) | {"step": 0}], "frames": 0, "prev": vertices}
     if resume:
         _restore(out, preset, sim, state)
+    frames = _frame_sink(preset, out, vertices, faces, resume_frames=state["frames"])
     fileio.write_json(out / "run.json", record)
 
-    frames = _frame_sink(preset, out, vertices, faces, resume_frames=state["frames"])
     flag: dict = {}
-    status, timings = "done", {"simulate_s": 0.0, "metrics_s": 0.0, "render_s": 0.0}
+    status, timings = "failed", {"loop_s": 0.0, "render_s": 0.0}
     bar = progress_bar(progress, preset.run.steps, sim.step_count)
-    try:
-        with stop_on_signals(flag):
-            while sim.step_count < preset.run.steps:
-                t0 = time.perf_counter()
-                try:
-                    sim.step()
-                except Diverged as exc:
-                    status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
-                    break
-                t1 = time.perf_counter()
-                v = sim.vertices
-                state["rows"].append(metrics.shape_metrics(v, faces, state["prev"], sim.edges) | {"step": sim.step_count})
+    every = preset.run.checkpoint_every
+    with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
+        t0 = time.perf_counter()
+        try:
+            for v, row in relaxation(sim, faces, preset.run.steps, state["prev"]):
+                state["rows"].append(row)
                 state["prev"] = v
-                t2 = time.perf_counter()
                 if frames and sim.step_count % preset.output.frame_every == 0:
+                    t = time.perf_counter()
                     frames.add(state["frames"], v)
                     state["frames"] += 1
-                t3 = time.perf_counter()
-                timings["simulate_s"] += t1 - t0
-                timings["metrics_s"] += t2 - t1
-                timings["render_s"] += t3 - t2
+                    timings["render_s"] += time.perf_counter() - t
                 bar.update(1)
-                every = preset.run.checkpoint_every
                 if flag or (every and sim.step_count % every == 0 and sim.step_count < preset.run.steps):
                     _checkpoint(out, sim, state)
                 if flag:
-                    status = "interrupted"
                     break
-    finally:
-        bar.close()
-        t4 = time.perf_counter()
-        if frames:
-            frames.close()
-        timings["finish_writes_s"] = time.perf_counter() - t4
-        fileio.write_text(out / "metrics.csv", metrics_csv(state["rows"]))
-        if status == "done":
-            fileio.write_bytes(out / "final.ply", ply_bytes(sim.vertices, faces))
-            (out / "checkpoint.npz").unlink(missing_ok=True)
-        timings["total_s"] = time.perf_counter() - started
-        done = max(sim.step_count, 1)
-        timings["ms_per_step"] = 1000 * timings["simulate_s"] / done
-        record.update(status=status, step=sim.step_count, frames=state["frames"], timings=timings)
-        fileio.write_json(out / "run.json", record)
-        sim.close()
+            status = "interrupted" if flag else "done"
+        except Diverged as exc:
+            status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
+        finally:  # every exit, a failure too, finishes the files in flight and says how it ended
+            timings["loop_s"] = time.perf_counter() - t0
+            bar.close()
+            t = time.perf_counter()
+            try:
+                if frames:
+                    frames.close()
+            except BaseException:
+                status = "failed"
+                raise
+            finally:
+                timings["finish_writes_s"] = time.perf_counter() - t
+                _finish(out, sim, faces, state, record, status, timings, started)
     code = {"done": 0, "diverged": 3, "interrupted": 130}[status]
     return RunResult(out=out, status=status, steps=sim.step_count, rows=state["rows"], exit_code=code,
                      message=record.get("message", ""))
+
+
+def _finish(out, sim, faces, state, record, status, timings, started) -> None:
+    """metrics.csv always; final.ply only when done; run.json with the status and timings."""
+    fileio.write_text(out / "metrics.csv", metrics_csv(state["rows"]))
+    if status == "done":
+        fileio.write_bytes(out / "final.ply", ply_bytes(sim.vertices, faces))
+        (out / "checkpoint.npz").unlink(missing_ok=True)
+    timings["total_s"] = time.perf_counter() - started
+    timings["ms_per_step"] = 1000 * (timings["loop_s"] - timings["render_s"]) / max(sim.step_count, 1)
+    record.update(status=status, step=sim.step_count, frames=state["frames"], timings=timings)
+    fileio.write_json(out / "run.json", record)
 
 
 def _checkpoint(out: Path, sim: Simulation, state: dict) -> None:

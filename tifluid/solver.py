@@ -71,7 +71,7 @@ def move_capped(pos: ti.template(), disp: ti.template(), maxdisp: ti.f64, half_b
 class DirectRepulsion:
     """All-pairs repulsion, exactly the paper's O(N²) loop."""
 
-    def __init__(self, n: int, dtype, eps2: float):
+    def __init__(self, eps2: float):
         self.eps2 = eps2
 
     def compute(self, pos, out, kg2: float) -> None:
@@ -83,7 +83,7 @@ class DirectRepulsion:
 
 def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
     if kind == "direct":
-        return DirectRepulsion(n, dtype, eps2)
+        return DirectRepulsion(eps2)
     if kind == "barnes-hut":
         from .barnes_hut import BarnesHutRepulsion
 
@@ -118,8 +118,8 @@ class Simulation:
         self.dtype, self.step_count = dtype, 0
         n = len(vertices)
         mean_edge = float(meshes.edge_lengths(vertices, self.faces).mean())
-        # Anything beyond a thousand boxes in one step is an explosion, not a relaxation.
-        self.blowup = 1e3 * max(float(np.linalg.norm(self.box)), mean_edge * n)
+        # A displacement of a million edge lengths in one step is an explosion, not a relaxation.
+        self.blowup = 1e6 * mean_edge
         ftype = DTYPES[dtype]
 
         self._fields = ti.FieldsBuilder()
@@ -147,10 +147,16 @@ class Simulation:
     @property
     def vertices(self) -> np.ndarray:
         """The current positions, a float64 numpy copy."""
+        self._check_open()
         return self.pos.to_numpy().astype(np.float64)
+
+    def _check_open(self) -> None:
+        if self._tree is None:  # its Taichi memory is gone: touching a field would crash the process
+            raise RuntimeError("this Simulation was closed")
 
     def set_vertices(self, vertices) -> None:
         """Replace the positions (a reset); this also clears a divergence."""
+        self._check_open()
         self.pos.from_numpy(np.asarray(vertices, dtype=self._np_dtype))
         self._status[None] = 0
 
@@ -171,6 +177,7 @@ class Simulation:
 
     def step(self, n: int = 1) -> None:
         """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding displacement."""
+        self._check_open()
         half = [b / 2 for b in self.box]
         for _ in range(n):
             self.repulsion.compute(self.pos, self.disp, self.kg2)

@@ -509,16 +509,18 @@ def measure_fps(preset: Preset, frames: int = 200, max_seconds: float = 10.0) ->
         viewer.close()
 
 
-def fps_table(preset: Preset, frames: int = 200) -> str:
-    """fps of the preset, and of the same settings on icospheres of 2562 and 10242 vertices."""
-    rows = [("preset " + preset.name, preset)]
+def fps_rows(preset: Preset, frames: int = 200, max_seconds: float = 10.0) -> list:
+    """(label, vertices, fps) for the preset and its settings on icospheres of 2562 and 10242 vertices."""
+    variants = [("preset " + preset.name, preset)]
     for subdivisions in (4, 5):
         p = copy.deepcopy(preset)
         p.mesh.kind, p.mesh.subdivisions = "icosphere", subdivisions
-        rows.append((f"icosphere {subdivisions}", p))
+        variants.append((f"icosphere {subdivisions}", p))
+    return [(label, len(runner.build_mesh(p)[0]), measure_fps(p, frames, max_seconds)) for label, p in variants]
+
+
+def fps_table(preset: Preset, frames: int = 200) -> str:
     r = preset.render
     lines = [f"{'mesh':<24}{'vertices':>9}{'fps':>9}   ({r.width}x{r.height}, {preset.forces.repulsion} repulsion)"]
-    for label, p in rows:
-        n = len(runner.build_mesh(p)[0])
-        lines.append(f"{label:<24}{n:>9}{measure_fps(p, frames):>9.1f}")
+    lines += [f"{label:<24}{n:>9}{fps:>9.1f}" for label, n, fps in fps_rows(preset, frames)]
     return "\n".join(lines)
