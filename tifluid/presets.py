@@ -94,7 +94,7 @@ class Render:
     # glass shading only: a ray-traced clear drop in front of a backdrop
     ior: float = spec(1.33, range=(1.0, 3.0), doc="index of refraction (water 1.33)")
     tint: list = spec([1.0, 1.0, 1.0], range=(0.0, 1.0), doc="colour left after one radius of fluid (Beer-Lambert)")
-    bounces: int = spec(6, range=(1, 32), doc="most reflection/refraction events per ray")
+    bounces: int = spec(6, range=(1, 64), doc="most reflection/refraction events per ray")
     backdrop: str = spec("checker", choices=("checker", "sky", "image"), doc="what the drop refracts")
     environment: str = spec("", doc="backdrop image file for backdrop = 'image', relative to the preset")
 
@@ -220,12 +220,18 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
     preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
     _check_mesh(preset, data.get("mesh", {}))
-    _check_files(preset)
+    _check_render(preset)
     return preset
 
 
-def _check_files(preset: Preset) -> None:
+MAX_SAMPLES = 1 << 26  # width·height·ssaa²: 64 M samples is about 1.5 GB of frame buffers
+
+
+def _check_render(preset: Preset) -> None:
     r = preset.render
+    if r.width * r.height * r.ssaa**2 > MAX_SAMPLES:
+        raise BadInput(f"{preset.source}: [render] width, height, ssaa: expected at most {MAX_SAMPLES} samples "
+                       f"(width·height·ssaa²), got {r.width}x{r.height} at ssaa {r.ssaa}")
     if r.backdrop == "image":
         path = Path(preset.base_dir, r.environment)
         if not r.environment or not path.is_file():

@@ -161,6 +161,8 @@ def load(preset_paths, overrides=()) -> tuple[Settings, list[Member]]:
         entries += [(_member_path(m, path.parent, f"{path}: [report]"), shared, f"{path}: [report] members: {m!r}")
                     for m in members]
     if report_overrides is not None:
+        if "members" in report_overrides:
+            raise BadInput("--set report.members: expected the members as presets on the command line instead")
         _report_settings(settings, report_overrides, "--set report")
     members, used = [], set()
     for path, shared, where in entries:

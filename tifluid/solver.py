@@ -176,7 +176,8 @@ class Simulation:
         self.maxdisp = self.maxdisp if maxdisp is None else float(maxdisp)
 
     def step(self, n: int = 1) -> None:
-        """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding displacement."""
+        """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding
+        displacement; the vertices whose displacement was finite have then made that step."""
         self._check_open()
         half = [b / 2 for b in self.box]
         for _ in range(n):
