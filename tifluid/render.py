@@ -528,11 +528,11 @@ class Renderer:
     def _glass_render(self, v, f, camera, ior, tint, bounces, backdrop, environment, progress):
         from tifluid import glass
 
-        glass.check_options(ior, tint, bounces, backdrop, environment)   # before any work
         if self._glass is None:
             self._glass = glass.Glass(self.width, self.height, self.ssaa, max_triangles=self._buf.max_triangles)
-        image = self._glass.render(v, f, _fitted(camera, v, self.width / self.height), ior=ior, tint=tint,
-                                   bounces=bounces, backdrop=backdrop, environment=environment, progress=progress)
+        # Glass.render checks its options and fits the camera itself.
+        image = self._glass.render(v, f, camera, ior=ior, tint=tint, bounces=bounces, backdrop=backdrop,
+                                   environment=environment, progress=progress)
         self._last = "glass"
         return image
 
@@ -570,8 +570,7 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
            ssaa=1, background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
            backdrop="checker", environment=None, progress=None) -> np.ndarray:
     """One-off render. Reuses one cached Renderer while the image size stays the same (not thread-safe:
-    give each thread, or each long-lived job, its own `Renderer`, and don't keep using it across a
-    Taichi restart). The glass options are `Renderer.render`'s; progress=None shows a bar only for a
+    give each thread, or each long-lived job, its own `Renderer`). The glass options are `Renderer.render`'s; progress=None shows a bar only for a
     large glass frame."""
     _check_size(width, height, ssaa)
     key = (int(width), int(height), int(ssaa))

@@ -117,7 +117,7 @@ class Simulation:
         self.box = tuple(float(b) for b in box)
         self.dtype, self.step_count = dtype, 0
         n = len(vertices)
-        mean_edge = float(meshes.edge_lengths(vertices, self.faces).mean())
+        mean_edge = float(np.linalg.norm(vertices[self.edges[:, 0]] - vertices[self.edges[:, 1]], axis=1).mean())
         # A displacement of a million edge lengths in one step is an explosion, not a relaxation.
         self.blowup = 1e6 * mean_edge
         ftype = DTYPES[dtype]
