@@ -154,7 +154,7 @@ def test_a_failure_mid_run_is_recorded_as_failed(tmp_path, monkeypatch):
     monkeypatch.setattr(solver.Simulation, "step", failing_step)
     out = tmp_path / "f"
     with pytest.raises(RuntimeError, match="disk on fire"):
-        runner.run(presets.load(str(HERE / "presets/slow.toml"), ["run.steps=20"]), out, progress=False)
+        runner.run(presets.load(str(HERE / "presets/slow.toml"), ["run.steps=20", "output.metrics_every=1"]), out, progress=False)
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "failed" and record["step"] == 4
     assert len((out / "metrics.csv").read_text().splitlines()) == 6

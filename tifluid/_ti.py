@@ -60,6 +60,24 @@ def _gpu():
     return ti.cpu
 
 
+class Pool:
+    """Released Taichi field sets, kept for the next object of the same layout.
+
+    A kernel taking fields as template arguments is compiled once per field set, so a second
+    Simulation, Renderer or Glass of the same size reuses the first one's fields, and with them
+    its compiled kernels, instead of compiling again (about 0.5-1 s each)."""
+
+    def __init__(self):
+        self._free: dict = {}
+
+    def take(self, key, make):
+        free = self._free.get(key)
+        return free.pop() if free else make()
+
+    def give(self, key, fields) -> None:
+        self._free.setdefault(key, []).append(fields)
+
+
 def current_arch() -> str | None:
     return _state.get("arch")
 

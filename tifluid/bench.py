@@ -173,9 +173,49 @@ def paper_run_s() -> float:
         return time.perf_counter() - start
 
 
+def first_use_worker() -> None:
+    """Run in a fresh process: ms to the first step of a first and a second Simulation, and to the
+    first frame of a first and a second Renderer (the second reuses the first's compiled kernels)."""
+    from .render import Renderer
+    from .solver import Simulation
+
+    v, f, c = droplet(258)
+    out = {}
+    for k in ("first", "second"):
+        t = time.perf_counter()
+        sim = Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp)
+        sim.step()
+        out[f"{k}_simulation_ms"] = 1000 * (time.perf_counter() - t)
+        sim.close()
+        t = time.perf_counter()
+        with Renderer(300, 300) as r:
+            r.render(v, f)
+        out[f"{k}_renderer_ms"] = 1000 * (time.perf_counter() - t)
+    print(json.dumps(out))
+
+
+def first_use(runs: int = 5) -> dict:
+    """First-use costs, each in a fresh process with Taichi's warm disk cache: the worker above, and
+    the whole `tifluid run presets/paper.toml` command (wall time, median of `runs`)."""
+    proc = subprocess.run([sys.executable, "-m", "tifluid.bench", "first-use"], capture_output=True, text=True,
+                          timeout=600)
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    walls = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for k in range(runs + 1):  # the first run only warms the disk cache
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "tifluid", "run", "paper", "--out", os.path.join(tmp, str(k)),
+                            "--quiet"], capture_output=True, timeout=600, check=True)
+            walls.append(time.perf_counter() - t)
+    out["paper_command_s"] = float(np.median(walls[1:]))
+    return out
+
+
 def measure(quick: bool = False, log=lambda msg: None) -> dict:
     sizes = QUICK_SIZES if quick else FULL_SIZES
     result: dict = {"cpu_count": os.cpu_count(), "load_average": os.getloadavg()[0], "steps": []}
+    log("first use")
+    result["first_use"] = first_use(3 if quick else 5)
     for n in sizes + (() if quick else BH_ONLY_SIZES):
         log(f"step N={n}")
         row = {"n": n, "direct_ms": None if n in BH_ONLY_SIZES else step_ms(n, "direct")}
@@ -217,6 +257,7 @@ def _fmt(x, unit="") -> str:
 def table(result: dict) -> str:
     lines = [f"tifluid bench: {result['cpu_count']} cores, load average {result['load_average']:.2f}; "
              "simulation times are the best of repeated calls, glass the median", "",
+             _first_use_line(result["first_use"]), "", "steady state, ms per step:",
              f"{'N':>8} {'direct ms':>10} {'BH ms':>9} {'BH speed-up':>11} {'direct pairs/s':>15} {'numpy ms':>9}"]
     for r in result["steps"]:
         speedup = r["direct_ms"] / r["barnes_hut_ms"] if r.get("direct_ms") and r.get("barnes_hut_ms") else None
@@ -242,6 +283,12 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
+def _first_use_line(u: dict) -> str:
+    return (f"first use (fresh process, warm disk cache): Simulation to its first step {u['first_simulation_ms']:.0f} ms, "
+            f"a second one {u['second_simulation_ms']:.1f} ms; Renderer to its first frame {u['first_renderer_ms']:.0f} ms, "
+            f"a second one {u['second_renderer_ms']:.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
+
+
 def run(quick: bool = False, json_path=None) -> str:
     result = measure(quick, log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
     if json_path:
@@ -250,5 +297,7 @@ def run(quick: bool = False, json_path=None) -> str:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) == 4 and sys.argv[1] == "worker":
+    if sys.argv[1:] == ["first-use"]:
+        first_use_worker()
+    elif len(sys.argv) == 4 and sys.argv[1] == "worker":
         threads_worker(int(sys.argv[2]), int(sys.argv[3]))

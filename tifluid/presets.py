@@ -52,8 +52,20 @@ class Mesh:
     perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
 
 
+MODELS = ("paper", "surface-tension", "liquid")
+
+
+@dataclass
+class Droplet(Mesh):
+    """One `[[droplets]]` entry: the [mesh] keys (defaults from [mesh]) plus where it starts."""
+    center: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="where its centroid starts")
+    velocity: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="initial velocity (models with inertia)")
+
+
 @dataclass
 class Forces:
+    model: str = spec("paper", choices=MODELS,
+                      doc="paper: Somlo's relaxation; surface-tension: least area at fixed volume; liquid: potential flow")
     mode: str = spec("normalised", choices=("normalised", "raw"),
                      doc="normalised: sigma/mu keep the radius; raw: the paper's kg, ke, maxdisp")
     sigma: float | None = spec(None, range=(1e-6, 1.0), auto=True, doc="spring stiffness per step (auto: min(0.05, 0.5/max degree))")
@@ -106,6 +118,8 @@ class Output:
     video: bool = spec(True, doc="write video.mp4 (needs frames rendered)")
     gif: bool = spec(False)
     fps: int = spec(25, range=(1, 240))
+    metrics_every: int = spec(0, range=(0, 10**8),
+                              doc="metrics every k steps (0: at every frame step, and always the last)")
 
 
 SECTIONS = {"mesh": Mesh, "forces": Forces, "run": Run, "render": Render, "output": Output}
@@ -120,6 +134,7 @@ class Preset:
     run: Run = field(default_factory=Run)
     render: Render = field(default_factory=Render)
     output: Output = field(default_factory=Output)
+    droplets: list | None = None  # [[droplets]] as given (Droplet objects), or None: one droplet from [mesh]
     source: str = "<defaults>"  # where it was read from, for messages
     base_dir: str = "."  # mesh paths are relative to this
 
@@ -132,7 +147,16 @@ class Preset:
         for section, key in (("mesh", "path"), ("render", "environment")):  # files relative to the preset
             if out[section][key]:
                 out[section][key] = str(Path(self.base_dir, out[section][key]).resolve())
+        if self.droplets is not None:
+            out["droplets"] = [dataclasses.asdict(d) | ({"path": str(Path(self.base_dir, d.path).resolve())}
+                                                       if d.path else {}) for d in self.droplets]
         return out
+
+    def droplet_specs(self) -> list:
+        """Every droplet of the scene: the [[droplets]] entries, or one at the origin from [mesh]."""
+        if self.droplets is not None:
+            return self.droplets
+        return [Droplet(**dataclasses.asdict(self.mesh))]
 
     def mesh_path(self) -> Path:
         return Path(self.base_dir, self.mesh.path)
@@ -204,7 +228,7 @@ def _section(cls, data: dict, where: str):
 def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") -> Preset:
     if "report" in data:
         raise BadInput(f"{source}: is a report preset; run it with `tifluid report {source}`")
-    top = {"name", "description", *SECTIONS}
+    top = {"name", "description", "droplets", *SECTIONS}
     for key, value in data.items():
         if key not in top:
             raise _unknown(source, key, sorted(top))
@@ -220,8 +244,32 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
     preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
     _check_mesh(preset, data.get("mesh", {}))
+    if "droplets" in data:
+        preset.droplets = _droplets(preset, data["mesh"] if isinstance(data.get("mesh"), dict) else {},
+                                    data["droplets"])
     _check_render(preset)
     return preset
+
+
+MAX_DROPLETS = 64
+
+
+def _droplets(preset: Preset, mesh: dict, entries) -> list:
+    """[[droplets]]: each entry is [mesh] (its defaults) overridden by the entry's own keys."""
+    if not isinstance(entries, list) or not entries or not all(isinstance(e, dict) for e in entries):
+        raise BadInput(f"{preset.source}: droplets: expected one or more [[droplets]] tables, got {entries!r}")
+    if len(entries) > MAX_DROPLETS:
+        raise BadInput(f"{preset.source}: droplets: expected at most {MAX_DROPLETS} droplets, got {len(entries)}")
+    out = []
+    for k, entry in enumerate(entries):
+        where = f"{preset.source}: [[droplets]] {k}"
+        kind = entry.get("kind", mesh.get("kind", Mesh.kind))
+        inherited = {key: v for key, v in mesh.items()
+                     if key in ("kind", "radius", "perturb", *MESH_KINDS.get(kind, ()))}
+        d = _section(Droplet, inherited | entry, where)
+        _check_mesh_keys(where, d, [key for key in entry if key not in ("center", "velocity")], preset.base_dir)
+        out.append(d)
+    return out
 
 
 MAX_SAMPLES = 1 << 26  # width·height·ssaa²: 64 M samples is about 1.5 GB of frame buffers
@@ -240,15 +288,18 @@ def _check_render(preset: Preset) -> None:
 
 
 def _check_mesh(preset: Preset, given: dict) -> None:
-    where = f"{preset.source}: [mesh]"
-    kind = preset.mesh.kind
+    _check_mesh_keys(f"{preset.source}: [mesh]", preset.mesh, given, preset.base_dir)
+
+
+def _check_mesh_keys(where: str, mesh: Mesh, given, base_dir) -> None:
+    kind = mesh.kind
     for key in given:
         if key not in ("kind", "radius", "perturb", *MESH_KINDS[kind]):
             raise BadInput(f"{where} {key}: does not apply to kind {kind!r} (its keys: {', '.join(MESH_KINDS[kind])})")
     if kind == "file":
-        if not preset.mesh.path:
+        if not mesh.path:
             raise BadInput(f"{where} path: expected a mesh file for kind 'file'")
-        path = preset.mesh_path()
+        path = Path(base_dir, mesh.path)
         if not path.is_file():
             raise BadInput(f"{where} path: mesh file not found: {path}")
 
@@ -274,10 +325,25 @@ def merge(data: dict, overrides: dict) -> dict:
     for section, values in overrides.items():
         if section in ("name", "description"):
             raise BadInput(f"--set {section}: only section.key is accepted")
+        if isinstance(merged.get(section), list):  # an array of tables: --set droplets.1.center=[3,0,0]
+            merged[section] = _merge_list(section, merged[section], values)
+            continue
         if not isinstance(merged.setdefault(section, {}), dict):
             raise BadInput(f"--set {section}.*: {section} is not a section")
         merged[section].update(values)
     return merged
+
+
+def _merge_list(section: str, entries: list, values: dict) -> list:
+    entries = [dict(e) if isinstance(e, dict) else e for e in entries]
+    for name, value in values.items():
+        index, dot, key = name.partition(".")
+        if not dot or not index.isdigit() or not key:
+            raise BadInput(f"--set {section}.{name}: expected {section}.N.key=value, e.g. {section}.0.center=[1,0,0]")
+        if int(index) >= len(entries) or not isinstance(entries[int(index)], dict):
+            raise BadInput(f"--set {section}.{name}: expected an index below {len(entries)}, got {index}")
+        entries[int(index)][key] = value
+    return entries
 
 
 def preset_data(text: str, source: str = "<text>") -> dict:
@@ -330,6 +396,9 @@ def dumps(preset: Preset) -> str:
     data["mesh"] = {k: v for k, v in data["mesh"].items() if k in used}
     for section in SECTIONS:
         lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
+    for d in preset.droplets or ():
+        used = ("kind", "radius", "perturb", "center", "velocity", *MESH_KINDS[d.kind])
+        lines += ["", "[[droplets]]"] + [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(d).items() if k in used]
     return "\n".join(lines) + "\n"
 
 

@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import __version__, evolver, fileio, metrics, presets, runner
+from .driver import Driver
 from .errors import BadInput, Diverged
 
 DEFAULT_PRESET = "compare-topology"
@@ -229,26 +230,28 @@ def table_row(row: dict, volume0: float, label) -> dict:
 
 
 def simulate(member: Member, keep: set, progress: bool):
-    """Run one member: (rows, snapshots {step: vertices}, faces, status, message)."""
+    """Run one member: (rows, snapshots {step: vertices}, faces, status, message). The rows are
+    droplet 0's (a scene of several droplets renders whole; its table follows the first)."""
     preset = member.preset
-    vertices, faces = runner.build_mesh(preset)
-    sim = runner.build_simulation(preset, vertices, faces)
-    rows = [metrics.shape_metrics(vertices, faces) | {"step": 0}]
-    snapshots = {0: vertices}
-    status, message, last = "done", "", vertices
+    driver = Driver(preset)
+    faces = driver.faces
+    rows = [r for r in driver.rows() if r["droplet"] == driver.scene.topology.ids[0]]
+    snapshots = {0: driver.state.x}
+    status, message = "done", ""
     bar = runner.progress_bar(progress, preset.run.steps, desc=member.name)
     try:
-        for last, row in runner.relaxation(sim, faces, preset.run.steps, vertices):
-            rows.append(row)
-            if row["step"] in keep:
-                snapshots[row["step"]] = last
+        while driver.state.step < preset.run.steps:
+            driver.advance(1)
+            rows.append(driver.rows()[0])
+            if driver.state.step in keep:
+                snapshots[driver.state.step] = driver.state.x
             bar.update(1)
     except Diverged as exc:
         status, message = "diverged", str(exc)
     finally:
         bar.close()
-        sim.close()
-    snapshots[rows[-1]["step"]] = last
+        driver.close()
+    snapshots[rows[-1]["step"]] = driver.state.x
     return rows, snapshots, np.asarray(faces), status, message
 
 

@@ -20,85 +20,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, _ti, fileio, meshes, metrics, model
+from . import __version__, _ti, build, fileio, metrics
+from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
-from .solver import Simulation
+from .state import State
 
-GENERATORS = {
-    "octasphere": lambda m: meshes.octasphere(m.level),
-    "icosphere": lambda m: meshes.icosphere(m.subdivisions),
-    "uv_sphere": lambda m: meshes.uv_sphere(m.rings, m.segments),
-    "box": lambda m: meshes.box(m.subdivisions),
-    "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
-}
-BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
-BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
-
-
-def build_mesh(preset: Preset):
-    """The preset's starting surface: generated or loaded, centred, scaled to `radius`, perturbed by `seed`."""
-    m = preset.mesh
-    if m.kind == "file":
-        vertices, faces = meshes.load(preset.mesh_path())
-        _check_memory(len(vertices), f"{preset.mesh_path()}")
-    else:
-        _check_memory(_vertex_count(m), f"{preset.source}: [mesh]")  # before the generator allocates
-        vertices, faces = GENERATORS[m.kind](m)
-    vertices, faces = meshes.normalised(vertices, faces, m.radius)
-    if m.perturb:
-        noise = np.random.default_rng(preset.run.seed).normal(size=vertices.shape)
-        vertices = vertices + noise * (m.perturb * meshes.edge_lengths(vertices, faces).mean())
-    return vertices, faces
-
-
-def _vertex_count(m) -> int:
-    """Vertices a generator will make, known before it allocates anything."""
-    if m.kind == "octasphere":
-        return 4 * 4**m.level + 2
-    if m.kind in ("icosphere", "ellipsoid"):
-        return 10 * 4**m.subdivisions + 2
-    if m.kind == "box":
-        return 12 * 4**m.subdivisions // 2 + 2
-    return m.rings * m.segments + 2
-
-
-def _check_memory(n: int, where: str) -> None:
-    try:
-        available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
-    except (ValueError, OSError, AttributeError):
-        return
-    if n * BYTES_PER_VERTEX > available:
-        raise BadInput(f"{where}: a mesh of {n} vertices needs about {n * BYTES_PER_VERTEX / 2**30:.1f} GiB; "
-                       f"{available / 2**30:.1f} GiB are free")
-
-
-def constants(preset: Preset, vertices, faces) -> model.Constants:
-    """kg, ke, maxdisp (and per-edge 1/ke) from the preset's [forces]."""
-    f = preset.forces
-    sigma = model.default_sigma(faces) if f.sigma is None else f.sigma
-    if f.mode == "raw":
-        c = model.Constants(kg=f.kg, ke=f.ke, maxdisp=f.maxdisp)
-    else:
-        c = model.normalised(vertices, faces, sigma=sigma, mu=f.mu)
-    if f.per_edge:
-        w = model.per_edge_inv_ke(vertices, faces, c.kg**2, project=f.per_edge_project)
-        scale = model.stable_scale(vertices, faces, w, sigma)
-        c = model.Constants(kg=c.kg * np.sqrt(scale), ke=c.ke, maxdisp=c.maxdisp, edge_inv_ke=w * scale)
-    return c
-
-
-def build_simulation(preset: Preset, vertices=None, faces=None) -> Simulation:
-    if vertices is None:
-        vertices, faces = build_mesh(preset)
-    c = constants(preset, vertices, faces)
-    r = preset.run
-    repulsion = preset.forces.repulsion
-    if repulsion == "auto":
-        repulsion = "barnes-hut" if len(vertices) >= BARNES_HUT_FROM else "direct"
-    return Simulation(vertices, faces, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, box=r.box, dtype=r.dtype,
-                      arch=r.arch, edge_inv_ke=c.edge_inv_ke, repulsion=repulsion,
-                      theta=preset.forces.theta, threads=r.threads or None)
+# The factories live in tifluid.build; these names stay for the viewer, the report and old callers.
+build_mesh, build_simulation, constants = build.build_mesh, build.build_simulation, build.constants
+CHUNK_SECONDS = 0.2  # step in chunks of about this long between looks at signals and outputs
 
 
 def ply_bytes(vertices, faces) -> bytes:
@@ -113,13 +43,31 @@ def ply_bytes(vertices, faces) -> bytes:
     return header.encode("ascii") + vertices.tobytes() + face_rows.tobytes()
 
 
+def columns(rows) -> list:
+    """metrics.csv's columns: step, the shape metrics, droplet, then any model columns in first-seen order."""
+    cols = ["step", *metrics.FIELDS, "droplet"]
+    for row in rows:
+        cols += [k for k in row if k not in cols]
+    return cols
+
+
 def metrics_csv(rows) -> str:
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(("step", *metrics.FIELDS))
+    cols = columns(rows)
+    writer.writerow(cols)
     for row in rows:
-        writer.writerow([row["step"]] + [repr(row[k]) if isinstance(row[k], float) else row[k] for k in metrics.FIELDS])
+        writer.writerow([repr(v) if isinstance(v, float) else ("" if v is None else v)
+                         for v in (row.get(k, row.get("droplet", 0) if k == "droplet" else None) for k in cols)])
     return buf.getvalue()
+
+
+INTEGER_COLUMNS = ("step", "droplet", "inverted_faces", "droplet_count")
+
+
+def read_metrics_csv(text: str) -> list:
+    return [{k: (int(v) if k in INTEGER_COLUMNS else float(v) if v != "" else None) for k, v in r.items()}
+            for r in csv.DictReader(io.StringIO(text))]
 
 
 def versions() -> dict:
@@ -172,65 +120,99 @@ def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
             png.unlink()
 
 
-def relaxation(sim: Simulation, faces, until: int, previous):
-    """Step `sim` up to step `until`, yielding (vertices, metrics row) after each step.
-    `previous` is the state before the next step. Raises Diverged."""
-    while sim.step_count < until:
-        sim.step()
-        v = sim.vertices
-        yield v, metrics.shape_metrics(v, faces, previous, sim.edges) | {"step": sim.step_count}
-        previous = v
+def _is_record_step(preset: Preset, step: int) -> bool:
+    """Metrics every metrics_every-th step (by default at the frame steps), and always the last."""
+    every = preset.output.metrics_every or preset.output.frame_every
+    return step % every == 0 or step == preset.run.steps
+
+
+def _next_stop(preset: Preset, step: int, chunk: int) -> int:
+    """The next step at which something must happen: a metrics row, a frame, a checkpoint, the end."""
+    o, every = preset.output, preset.run.checkpoint_every
+    stops = [preset.run.steps, step + chunk]
+    for k in (o.metrics_every or o.frame_every, o.frame_every, every):
+        if k:
+            stops.append((step // k + 1) * k)
+    return max(step + 1, min(stops))
 
 
 def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, argv=None) -> RunResult:
     """Run a preset into the folder `out`; returns how it ended (it raises only BadInput)."""
     out = Path(out)
-    vertices, faces = build_mesh(preset)  # validation first: nothing is written for a bad preset
+    started, imports = time.perf_counter(), _since_process_start()
+    scene, state = build.scene(preset)  # validation first: nothing is written for a bad preset
     if resume and preset.output.video and not preset.output.frames:
         raise BadInput(f"{preset.source}: [output] frames: --resume rebuilds the video from the frames on disk; "
                        "expected frames = true")
     prepare_out(out, overwrite, resume)
-    started = time.perf_counter()
-    sim = build_simulation(preset, vertices, faces)
+    driver = Driver(preset, scene, state)
+    # honest times: imports before run(), building the scene and fields, the first step alone (it
+    # compiles or loads the kernels), then steady-state kernel time, metrics, rendering, writing.
+    timings = {"import_s": imports, "setup_s": time.perf_counter() - started}
     try:
-        return _run(preset, out, sim, vertices, faces, resume, progress, argv, started)
+        return _run(preset, out, driver, resume, progress, argv, started, timings)
     finally:
-        sim.close()
+        driver.close()
 
 
-def _run(preset, out, sim, vertices, faces, resume, progress, argv, started) -> RunResult:
+def _since_process_start() -> float | None:
+    """Seconds from this process's start to now (imports included), where /proc tells."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        boot = next(float(l.split()[1]) for l in Path("/proc/stat").read_text().splitlines() if l.startswith("btime"))
+        return round(time.time() - (boot + ticks / os.sysconf("SC_CLK_TCK")), 3)
+    except (OSError, ValueError, IndexError, StopIteration):
+        return None
+
+
+def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunResult:
+    top = driver.scene.topology
     record = {"status": "running", "step": 0, "steps": preset.run.steps, "preset": preset.to_dict(),
-              "command": list(argv) if argv else None, "versions": versions(), "arch": sim.arch,
-              "threads": _ti.threads(), "dtype": sim.dtype,
-              "mesh": {"vertices": len(vertices), "faces": len(faces), "edges": len(sim.edges)},
-              "constants": {"kg": sim.kg, "ke": sim.ke, "maxdisp": sim.maxdisp,
-                            "per_edge": preset.forces.per_edge}}
-    state = {"rows": [metrics.shape_metrics(vertices, faces) | {"step": 0}], "frames": 0, "prev": vertices}
+              "command": list(argv) if argv else None, "versions": versions(), "arch": _ti.current_arch(),
+              "threads": _ti.threads(), "dtype": preset.run.dtype, "model": preset.forces.model,
+              "mesh": {"vertices": top.n_vertices, "faces": len(top.faces), "edges": len(top.edges),
+                       "droplets": top.n_droplets},
+              "constants": getattr(driver.integrator, "constants", {}) | {"per_edge": preset.forces.per_edge}}
+    book, start = {"rows": driver.rows(), "frames": 0}, driver.state.x  # the camera frames the start
     if resume:
-        _restore(out, preset, sim, state)
-    frames = _frame_sink(preset, out, vertices, faces, resume_frames=state["frames"])
+        _restore(out, preset, driver, book)
+    frames = _frame_sink(preset, out, start, resume_frames=book["frames"])
     fileio.write_json(out / "run.json", record)
 
     flag: dict = {}
-    status, timings = "failed", {"loop_s": 0.0, "render_s": 0.0}
-    bar = progress_bar(progress, preset.run.steps, sim.step_count)
-    every = preset.run.checkpoint_every
+    status = "failed"
+    timings.update(first_step_s=None, kernel_s=0.0, metrics_s=0.0, render_s=0.0, checkpoint_s=0.0)
+    bar = progress_bar(progress, preset.run.steps, driver.state.step)
+    state, every, chunk = driver.state, preset.run.checkpoint_every, 1
     with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
         t0 = time.perf_counter()
         try:
-            for v, row in relaxation(sim, faces, preset.run.steps, state["prev"]):
-                state["rows"].append(row)
-                state["prev"] = v
-                if frames and sim.step_count % preset.output.frame_every == 0:
+            while state.step < preset.run.steps and not flag:
+                first = timings["first_step_s"] is None  # alone: it pays for compiling the kernels
+                stop = state.step + 1 if first else _next_stop(preset, state.step, chunk)
+                before, t = state.step, time.perf_counter()
+                driver.advance(stop - state.step)
+                state = driver.state
+                dt = time.perf_counter() - t
+                if first:
+                    timings["first_step_s"] = dt
+                else:
+                    timings["kernel_s"] += dt
+                    chunk = max(1, int(CHUNK_SECONDS * (state.step - before) / max(dt, 1e-9)))
+                bar.update(state.step - before)
+                t = time.perf_counter()
+                if _is_record_step(preset, state.step):
+                    book["rows"] += driver.rows()
+                timings["metrics_s"] += time.perf_counter() - t
+                if frames and state.step % preset.output.frame_every == 0:
                     t = time.perf_counter()
-                    frames.add(state["frames"], v)
-                    state["frames"] += 1
+                    frames.add(book["frames"], state.x, driver.faces)
+                    book["frames"] += 1
                     timings["render_s"] += time.perf_counter() - t
-                bar.update(1)
-                if flag or (every and sim.step_count % every == 0 and sim.step_count < preset.run.steps):
-                    _checkpoint(out, sim, state)
-                if flag:
-                    break
+                if flag or (every and state.step % every == 0 and state.step < preset.run.steps):
+                    t = time.perf_counter()
+                    _checkpoint(out, driver, book)
+                    timings["checkpoint_s"] += time.perf_counter() - t
             status = "interrupted" if flag else "done"
         except Diverged as exc:
             status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
@@ -246,34 +228,42 @@ def _run(preset, out, sim, vertices, faces, resume, progress, argv, started) -> 
                 raise
             finally:
                 timings["finish_writes_s"] = time.perf_counter() - t
-                _finish(out, sim, faces, state, record, status, timings, started)
+                _finish(out, driver, book, record, status, timings, started)
     code = {"done": 0, "diverged": 3, "interrupted": 130}[status]
-    return RunResult(out=out, status=status, steps=sim.step_count, rows=state["rows"], exit_code=code,
+    return RunResult(out=out, status=status, steps=driver.state.step, rows=book["rows"], exit_code=code,
                      message=record.get("message", ""))
 
 
-def _finish(out, sim, faces, state, record, status, timings, started) -> None:
+def _finish(out, driver, book, record, status, timings, started) -> None:
     """metrics.csv always; final.ply only when done; run.json with the status and timings."""
-    fileio.write_text(out / "metrics.csv", metrics_csv(state["rows"]))
+    fileio.write_text(out / "metrics.csv", metrics_csv(book["rows"]))
     if status == "done":
-        fileio.write_bytes(out / "final.ply", ply_bytes(sim.vertices, faces))
+        fileio.write_bytes(out / "final.ply", ply_bytes(driver.state.x, driver.faces))
         (out / "checkpoint.npz").unlink(missing_ok=True)
+    steps = max(driver.state.step - (timings["first_step_s"] is not None), 1)
+    timings["kernel_ms_per_step"] = 1000 * timings["kernel_s"] / steps  # steady state: the first step apart
     timings["total_s"] = time.perf_counter() - started
-    timings["ms_per_step"] = 1000 * (timings["loop_s"] - timings["render_s"]) / max(sim.step_count, 1)
-    record.update(status=status, step=sim.step_count, frames=state["frames"], timings=timings)
+    record.update(status=status, step=driver.state.step, frames=book["frames"], timings=timings)
     fileio.write_json(out / "run.json", record)
 
 
-def _checkpoint(out: Path, sim: Simulation, state: dict) -> None:
-    buf = io.BytesIO()
-    np.savez(buf, step=sim.step_count, positions=sim.pos.to_numpy(), prev=state["prev"], frames=state["frames"],
-             rows=np.frombuffer(metrics_csv(state["rows"]).encode(), dtype=np.uint8))
+def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
+    """The whole state (every field), the topology it lives on, and the run's bookkeeping."""
+    top, buf = driver.scene.topology, io.BytesIO()
+    arrays = {f"state.{k}": v for k, v in driver.state.arrays().items()}
+    np.savez(buf, **arrays, faces=top.faces, vertex_ranges=np.asarray(top.vertex_ranges),
+             face_ranges=np.asarray(top.face_ranges), ids=np.asarray(top.ids),
+             volumes=np.asarray([d.volume for d in driver.scene.droplets]), previous=driver.previous,
+             frames=book["frames"], rows=np.frombuffer(metrics_csv(book["rows"]).encode(), dtype=np.uint8))
     fileio.write_bytes(out / "checkpoint.npz", buf.getvalue())
 
 
-def _restore(out: Path, preset: Preset, sim: Simulation, state: dict) -> None:
+def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     """Continue from checkpoint.npz; the preset must be the one the run started with."""
     import json
+    from dataclasses import replace
+
+    from .topology import Topology
 
     try:
         before = json.loads((out / "run.json").read_text())["preset"]
@@ -282,13 +272,19 @@ def _restore(out: Path, preset: Preset, sim: Simulation, state: dict) -> None:
     if before != preset.to_dict():
         raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
     with np.load(out / "checkpoint.npz") as ck:
-        sim.set_vertices(ck["positions"])
-        sim.step_count = int(ck["step"])
-        state["prev"], state["frames"] = ck["prev"], int(ck["frames"])
+        state = State.from_arrays({k[len("state."):]: ck[k] for k in ck.files if k.startswith("state.")})
+        ranges = lambda key: tuple(map(tuple, ck[key].tolist()))
+        topology = Topology(ck["faces"], ranges("vertex_ranges"), ranges("face_ranges"), tuple(ck["ids"].tolist()))
+        volumes, previous, frames = ck["volumes"].tolist(), ck["previous"], int(ck["frames"])
         text = ck["rows"].tobytes().decode()
-    reader = csv.DictReader(io.StringIO(text))
-    state["rows"] = [{"step": int(r["step"]), **{k: (int(r[k]) if k == "inverted_faces" else float(r[k]))
-                                                  for k in metrics.FIELDS}} for r in reader]
+    droplets = tuple(replace(d, volume=v) for d, v in zip(driver.scene.droplets, volumes))
+    if topology.faces.shape == driver.scene.topology.faces.shape and np.array_equal(topology.faces,
+                                                                                   driver.scene.topology.faces):
+        driver.state = state
+        driver.integrator.load(state)
+    else:
+        driver.set_scene(driver.scene.with_topology(topology, droplets), state)
+    driver.previous, book["frames"], book["rows"] = previous, frames, read_metrics_csv(text)
 
 
 class _NoProgress:
@@ -312,11 +308,10 @@ def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None =
 class _FrameSink:
     """Renders each frame with one Renderer and hands it to the background FrameWriter."""
 
-    def __init__(self, preset: Preset, out: Path, vertices, faces, resume_frames: int):
+    def __init__(self, preset: Preset, out: Path, vertices, resume_frames: int):
         from . import frames, render
 
         r, o = preset.render, preset.output
-        self.faces = faces
         self.camera = camera_for(preset, vertices)
         self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
         self.style = render_style(preset)
@@ -325,17 +320,17 @@ class _FrameSink:
         for k in range(resume_frames):
             self.writer.add(k, frames.read_png(frames.frame_path(out, k)), png=False)
 
-    def add(self, index: int, vertices) -> None:
-        self.writer.add(index, self.renderer.render(vertices, self.faces, self.camera, **self.style))
+    def add(self, index: int, vertices, faces) -> None:
+        self.writer.add(index, self.renderer.render(vertices, faces, self.camera, **self.style))
 
     def close(self) -> None:
         self.writer.close()
         self.renderer.close()
 
 
-def _frame_sink(preset: Preset, out: Path, vertices, faces, resume_frames: int):
+def _frame_sink(preset: Preset, out: Path, vertices, resume_frames: int):
     o = preset.output
-    return _FrameSink(preset, out, vertices, faces, resume_frames) if (o.frames or o.video or o.gif) else None
+    return _FrameSink(preset, out, vertices, resume_frames) if (o.frames or o.video or o.gif) else None
 
 
 def render_style(preset: Preset) -> dict:

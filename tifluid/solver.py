@@ -7,15 +7,20 @@ The first sum (repulsion from *all* vertices, the volume-keeping pressure) is O(
 Barnes-Hut; the second (surface-tension springs) is a per-vertex gather over CSR neighbour
 lists, so no atomics touch floating-point sums and every run is bit-reproducible.
 
-The fixed model (topology, stiffness, constants) is kept apart from the per-step state
-(positions and displacements in Taichi fields); the rest of tifluid only sees numpy.
+The step is two force terms that add into one displacement buffer (the repulsion, direct or
+Barnes-Hut, then the springs) and the capped move, which applies the box collider. Owns the
+`Simulation` facade (tifluid's public API); `tifluid.models.paper` drives it for a Scene.
+Field sets are pooled by layout (`_ti.Pool`), so a second Simulation of the same mesh size and
+dtype reuses the compiled kernels: the loops keep their compile-time bounds, which the step's
+bit-exact results depend on.
 """
 
 import numpy as np
 
 from . import meshes
-from ._ti import DTYPES, init, ti
+from ._ti import DTYPES, Pool, init, ti
 from .errors import BadInput, Diverged
+from .scene import BoxClamp
 
 
 @ti.func
@@ -69,7 +74,7 @@ def move_capped(pos: ti.template(), disp: ti.template(), maxdisp: ti.f64, half_b
 
 
 class DirectRepulsion:
-    """All-pairs repulsion, exactly the paper's O(N²) loop."""
+    """Force term: all-pairs repulsion, exactly the paper's O(N²) loop. Initialises the buffer."""
 
     def __init__(self, eps2: float):
         self.eps2 = eps2
@@ -81,6 +86,16 @@ class DirectRepulsion:
         pass
 
 
+class Springs:
+    """Force term: the d²/ke pull along every edge, subtracted from the buffer."""
+
+    def __init__(self, fields):
+        self.f = fields
+
+    def compute(self, pos, out) -> None:
+        pull_along_edges(pos, out, self.f.offsets, self.f.neighbours, self.f.inv_ke)
+
+
 def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
     if kind == "direct":
         return DirectRepulsion(eps2)
@@ -89,6 +104,26 @@ def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
 
         return BarnesHutRepulsion(n, dtype=dtype, theta=theta)
     raise BadInput(f"repulsion: expected 'direct' or 'barnes-hut', got {kind!r}")
+
+
+class _Fields:
+    """One Simulation's Taichi fields, in one SNodeTree: positions, displacements, CSR, stiffness."""
+
+    def __init__(self, ftype, n: int, n_csr: int):
+        fb = ti.FieldsBuilder()
+        self.pos, self.disp = ti.Vector.field(3, ftype), ti.Vector.field(3, ftype)
+        self.offsets, self.neighbours = ti.field(ti.i32), ti.field(ti.i32)
+        self.inv_ke, self.status = ti.field(ftype), ti.field(ti.i32)
+        for k in range(3):  # struct of arrays: the all-pairs loop streams x, y, z (~1.7x faster than AoS)
+            fb.dense(ti.i, n).place(self.pos.get_scalar_field(k))
+        fb.dense(ti.i, n).place(self.disp)
+        fb.dense(ti.i, n + 1).place(self.offsets)
+        fb.dense(ti.i, n_csr).place(self.neighbours, self.inv_ke)
+        fb.place(self.status)
+        self.tree = fb.finalize()
+
+
+_POOL = Pool()
 
 
 class Simulation:
@@ -114,35 +149,29 @@ class Simulation:
         relative = np.ones(len(self.edges)) if edge_inv_ke is None else np.asarray(edge_inv_ke, float) * ke
         self._relative_stiffness = relative[edge_of]
         self.kg, self.ke, self.maxdisp = float(kg), float(ke), float(maxdisp)
-        self.box = tuple(float(b) for b in box)
+        self.collider = BoxClamp(tuple(float(b) / 2 for b in box))
         self.dtype, self.step_count = dtype, 0
         n = len(vertices)
         mean_edge = float(np.linalg.norm(vertices[self.edges[:, 0]] - vertices[self.edges[:, 1]], axis=1).mean())
         # A displacement of a million edge lengths in one step is an explosion, not a relaxation.
         self.blowup = 1e6 * mean_edge
         ftype = DTYPES[dtype]
-
-        self._fields = ti.FieldsBuilder()
-        self.pos = ti.Vector.field(3, ftype)
-        self.disp = ti.Vector.field(3, ftype)
-        self._offsets, self._neighbours = ti.field(ti.i32), ti.field(ti.i32)
-        self._inv_ke = ti.field(ftype)
-        self._status = ti.field(ti.i32)
-        for k in range(3):  # struct of arrays: the all-pairs loop streams x, y, z (~1.7x faster than AoS)
-            self._fields.dense(ti.i, n).place(self.pos.get_scalar_field(k))
-        self._fields.dense(ti.i, n).place(self.disp)
-        self._fields.dense(ti.i, n + 1).place(self._offsets)
-        self._fields.dense(ti.i, len(self.neighbours)).place(self._neighbours, self._inv_ke)
-        self._fields.place(self._status)
-        self._tree = self._fields.finalize()
-        self._offsets.from_numpy(self.offsets)
-        self._neighbours.from_numpy(self.neighbours)
+        self._key = (dtype, n, len(self.neighbours))
+        self._f = _POOL.take(self._key, lambda: _Fields(ftype, n, len(self.neighbours)))
+        self.pos, self.disp = self._f.pos, self._f.disp
+        self._f.offsets.from_numpy(self.offsets)
+        self._f.neighbours.from_numpy(self.neighbours)
         self._np_dtype = np.float32 if dtype == "f32" else np.float64
         self._upload_stiffness(ke)
         self.set_vertices(vertices)
         # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
         self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
                                         else (1e-6 * mean_edge) ** 2, theta)
+        self.springs = Springs(self._f)
+
+    @property
+    def box(self) -> tuple:
+        return tuple(2 * h for h in self.collider.half)
 
     @property
     def vertices(self) -> np.ndarray:
@@ -151,17 +180,17 @@ class Simulation:
         return self.pos.to_numpy().astype(np.float64)
 
     def _check_open(self) -> None:
-        if self._tree is None:  # its Taichi memory is gone: touching a field would crash the process
+        if self._f is None:  # its fields went back to the pool: touching them would corrupt another run
             raise RuntimeError("this Simulation was closed")
 
     def set_vertices(self, vertices) -> None:
         """Replace the positions (a reset); this also clears a divergence."""
         self._check_open()
         self.pos.from_numpy(np.asarray(vertices, dtype=self._np_dtype))
-        self._status[None] = 0
+        self._f.status[None] = 0
 
     def _upload_stiffness(self, ke: float) -> None:
-        self._inv_ke.from_numpy((self._relative_stiffness / ke).astype(self._np_dtype))
+        self._f.inv_ke.from_numpy((self._relative_stiffness / ke).astype(self._np_dtype))
 
     @property
     def kg2(self) -> float:
@@ -179,19 +208,20 @@ class Simulation:
         """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding
         displacement; the vertices whose displacement was finite have then made that step."""
         self._check_open()
-        half = [b / 2 for b in self.box]
+        status = self._f.status
         for _ in range(n):
             self.repulsion.compute(self.pos, self.disp, self.kg2)
-            pull_along_edges(self.pos, self.disp, self._offsets, self._neighbours, self._inv_ke)
-            move_capped(self.pos, self.disp, self.maxdisp, half, self.blowup, self._status)
-            if self._status[None]:
+            self.springs.compute(self.pos, self.disp)
+            move_capped(self.pos, self.disp, self.maxdisp, self.collider.half, self.blowup, status)
+            if status[None]:
                 bad = self.step_count + 1
                 raise Diverged(f"simulation diverged at step {bad}: non-finite or exploding displacement", bad)
             self.step_count += 1
 
     def close(self) -> None:
-        """Free the Taichi memory of this simulation."""
-        if self._tree is not None:
+        """Hand the fields back to the pool (the next Simulation of this size reuses them and their
+        compiled kernels)."""
+        if self._f is not None:
             self.repulsion.close()
-            self._tree.destroy()
-            self._tree = None
+            _POOL.give(self._key, self._f)
+            self._f = self.pos = self.disp = None

@@ -51,8 +51,10 @@ from pathlib import Path
 import numpy as np
 
 from . import fileio, presets, runner
+from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
+from .state import State
 
 PANEL = 200  # px right of the image: ti.GUI draws its sliders in the window's top-right 200 px
 SLIDER_HEIGHT = 40  # px per ti.GUI slider
@@ -71,7 +73,8 @@ COMMANDS = {"wait": 1, "key": 1, "drag": 2, "wheel": 1, "set": 2, "screenshot": 
 # --------------------------------------------------------------------------------------------
 
 class Viewer:
-    """One droplet being tuned: its Simulation, Renderer, camera and the live preset."""
+    """A scene being tuned (one droplet or several, any model): its Driver, Renderer, camera and the
+    live preset."""
 
     def __init__(self, preset: Preset, out: Path):
         from . import render
@@ -79,8 +82,7 @@ class Viewer:
         self.preset = copy.deepcopy(preset)  # the live settings; saving writes this
         self.out = Path(out)
         self.rng = np.random.default_rng(preset.run.seed)
-        self.start, self.faces = runner.build_mesh(self.preset)
-        self.sim = runner.build_simulation(self.preset, self.start, self.faces)
+        self._build()
         self.camera = runner.camera_for(self.preset, self.start)
         r = self.preset.render
         self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
@@ -94,35 +96,45 @@ class Viewer:
         """One frame: a step (unless paused), the image, and every few frames the metrics."""
         if not (self.paused or self.diverged):
             try:
-                self.sim.step()
+                self.driver.advance(1)
             except Diverged as exc:
                 self.diverged = str(exc)
                 print(f"tifluid view: {exc}; press r to reset", file=sys.stderr)
-        image = self.renderer.render(self.sim.vertices, self.faces, self.camera, **self.style)
+        image = self.renderer.render(self.driver.state.x, self.faces, self.camera, **self.style)
         self.frame += 1
         if self.frame % METRICS_EVERY == 0:
             self.metrics = self.measure()
         return image
 
     def measure(self) -> dict:
-        from .metrics import shape_metrics
-
-        return shape_metrics(self.sim.vertices, self.faces, edges=self.sim.edges)
+        return self.driver.rows()[0]  # droplet 0's (the first droplet of a scene)
 
     # --- what the keys and sliders do ---
 
     def reset(self) -> None:
         """Back to the starting mesh at step 0 (this also clears a divergence)."""
-        self.sim.set_vertices(self.start)
-        self.sim.step_count = 0
+        self._load(self.start.copy(), step=0)
         self.poked, self.diverged = False, None
         self.metrics = self.measure()
 
+    def _build(self) -> None:
+        self.driver = Driver(self.preset)
+        self.start, self.faces = self.driver.state.x.copy(), self.driver.faces
+
+    def _load(self, x, step: int) -> None:
+        """New positions for the running scene (a reset or a poke); velocities start from rest."""
+        self.driver.state = State(x, step=step)
+        self.driver.integrator.load(self.driver.state)
+
+    @property
+    def sim(self):
+        """The paper model's Simulation (its constants are what the sliders set)."""
+        return getattr(self.driver.integrator, "sim", None)
+
     def rebuild(self) -> None:
-        self.sim.close()
+        self.driver.close()
         self.diverged = None
-        self.start, self.faces = runner.build_mesh(self.preset)
-        self.sim = runner.build_simulation(self.preset, self.start, self.faces)
+        self._build()
         self.camera.target = runner.camera_for(self.preset, self.start).target
 
     def set_param(self, name: str, value: float) -> None:
@@ -132,6 +144,7 @@ class Viewer:
         else:
             setattr(self.preset.forces, name, value)
         instant = name != "radius" and not self.preset.forces.per_edge and not self.diverged
+        instant = instant and self.sim is not None and self.driver.scene.topology.n_droplets == 1
         c = runner.constants(self.preset, self.start, self.faces) if instant else None
         if instant and c.ke == self.sim.ke:  # only kg and maxdisp change: plain numbers, as a fresh build has
             self.sim.set_constants(kg=c.kg, maxdisp=c.maxdisp)
@@ -155,12 +168,12 @@ class Viewer:
     def poke(self) -> None:
         """A random smooth bump: every vertex moves along its normal by a Gaussian of its distance
         to a random vertex, up to a third of the radius, in or out."""
-        v = self.sim.vertices
+        v = self.driver.state.x
         size = float(np.linalg.norm(v - v.mean(axis=0), axis=1).mean())
         centre = v[self.rng.integers(len(v))]
         height = self.rng.choice((-1.0, 1.0)) * self.rng.uniform(0.15, 0.33) * size
         bump = height * np.exp(-((v - centre) ** 2).sum(axis=1) / (2 * (0.4 * size) ** 2))
-        self.sim.set_vertices(v + vertex_normals(v, self.faces) * bump[:, None])
+        self._load(v + vertex_normals(v, self.faces) * bump[:, None], step=self.driver.state.step)
         self.poked = True
         self.metrics = self.measure()
 
@@ -190,11 +203,11 @@ class Viewer:
         """The live settings as a preset that `tifluid run` reproduces: camera and steps included."""
         p = copy.deepcopy(self.preset)
         p.name = name
-        p.description = f"saved by tifluid view from {self.preset.source} at step {self.sim.step_count}"
+        p.description = f"saved by tifluid view from {self.preset.source} at step {self.driver.state.step}"
         r, cam = p.render, self.camera
         r.azimuth, r.elevation = float(cam.azimuth), float(cam.elevation)
         r.distance, r.fov = float(cam.distance), float(cam.fov)
-        p.run.steps = self.sim.step_count
+        p.run.steps = self.driver.state.step
         return p
 
     def save(self) -> Path:
@@ -202,7 +215,7 @@ class Viewer:
                  if (m := re.fullmatch(r"view-(\d+)\.toml", f.name))]
         path = self.out / f"view-{max(taken, default=0) + 1:03d}.toml"
         fileio.write_text(path, presets.dumps(self.saved_preset(path.stem)))
-        print(f"tifluid view: saved {path} (step {self.sim.step_count})", file=sys.stderr)
+        print(f"tifluid view: saved {path} (step {self.driver.state.step})", file=sys.stderr)
         if self.poked:
             print("tifluid view: warning: the droplet was poked since the last reset; the saved preset "
                   "reproduces the run without the poke", file=sys.stderr)
@@ -212,9 +225,9 @@ class Viewer:
 
     def state(self) -> dict:
         cam = self.camera
-        return {"frame": self.frame, "step": self.sim.step_count, "paused": self.paused, "poked": self.poked,
+        return {"frame": self.frame, "step": self.driver.state.step, "paused": self.paused, "poked": self.poked,
                 "diverged": self.diverged, "metrics": self.measure(),
-                "constants": {"kg": self.sim.kg, "ke": self.sim.ke, "maxdisp": self.sim.maxdisp},
+                "constants": getattr(self.driver.integrator, "constants", {}),
                 "params": {name: self.param(name) for name in self.param_names()},
                 "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation, "distance": cam.distance,
                            "fov": cam.fov},
@@ -222,7 +235,7 @@ class Viewer:
 
     def close(self) -> None:
         self.renderer.close()
-        self.sim.close()
+        self.driver.close()
 
 
 def vertex_normals(vertices, faces) -> np.ndarray:
@@ -376,7 +389,7 @@ class Window:
             self.fps, self.clock = METRICS_EVERY / (now - self.clock), now
         m, r = v.metrics, v.preset.render
         flags = ["PAUSED"] * v.paused + ["poked"] * v.poked + ["DIVERGED (r)"] * bool(v.diverged)
-        lines = [f"step {v.sim.step_count}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
+        lines = [f"step {v.driver.state.step}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
                  f"sphericity {m['sphericity']:.5f}", r.shading + " + wireframe" * r.wireframe]
         lines += ["  ".join(flags)] * bool(flags) + ["", "space pause  r reset", "p poke  c shade  w wire",
                                                      "s save  o save+command", "drag orbit  wheel zoom"]

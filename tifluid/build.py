@@ -1,0 +1,144 @@
+"""The one place that turns a preset into objects: meshes -> Scene and State -> integrator.
+
+Adding a mesh kind touches GENERATORS (and presets.MESH_KINDS); adding a model touches
+`integrator`. Nothing here writes files.
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from . import meshes, metrics, model
+from .errors import BadInput
+from .presets import Preset
+from .scene import BoxClamp, Droplet, Scene
+from .state import State
+from .topology import Topology
+
+GENERATORS = {
+    "octasphere": lambda m: meshes.octasphere(m.level),
+    "icosphere": lambda m: meshes.icosphere(m.subdivisions),
+    "uv_sphere": lambda m: meshes.uv_sphere(m.rings, m.segments),
+    "box": lambda m: meshes.box(m.subdivisions),
+    "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
+}
+BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
+BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
+
+
+def droplet_mesh(preset: Preset, spec, index: int = 0):
+    """One droplet's start: generated or loaded, centred, scaled to `radius`, perturbed by the
+    run's seed (+ its index), moved to its `center`."""
+    if spec.kind == "file":
+        path = os.path.join(preset.base_dir, spec.path)
+        vertices, faces = meshes.load(path)
+        _check_memory(len(vertices), path)
+    else:
+        _check_memory(_vertex_count(spec), f"{preset.source}: [mesh]")  # before the generator allocates
+        vertices, faces = GENERATORS[spec.kind](spec)
+    vertices, faces = meshes.normalised(vertices, faces, spec.radius)
+    if spec.perturb:
+        noise = np.random.default_rng(preset.run.seed + index).normal(size=vertices.shape)
+        vertices = vertices + noise * (spec.perturb * meshes.edge_lengths(vertices, faces).mean())
+    center = getattr(spec, "center", (0.0, 0.0, 0.0))
+    return (vertices + center if any(center) else vertices), faces
+
+
+def build_mesh(preset: Preset):
+    """The first droplet's start (the whole scene for a one-droplet preset)."""
+    return droplet_mesh(preset, preset.droplet_specs()[0])
+
+
+def _vertex_count(m) -> int:
+    """Vertices a generator will make, known before it allocates anything."""
+    if m.kind == "octasphere":
+        return 4 * 4**m.level + 2
+    if m.kind in ("icosphere", "ellipsoid"):
+        return 10 * 4**m.subdivisions + 2
+    if m.kind == "box":
+        return 12 * 4**m.subdivisions // 2 + 2
+    return m.rings * m.segments + 2
+
+
+def _check_memory(n: int, where: str) -> None:
+    try:
+        available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return
+    if n * BYTES_PER_VERTEX > available:
+        raise BadInput(f"{where}: a mesh of {n} vertices needs about {n * BYTES_PER_VERTEX / 2**30:.1f} GiB; "
+                       f"{available / 2**30:.1f} GiB are free")
+
+
+def scene(preset: Preset):
+    """(Scene, State) at step 0: every droplet in one Topology, the colliders, the positions."""
+    specs = preset.droplet_specs()
+    parts = [droplet_mesh(preset, spec, k) for k, spec in enumerate(specs)]
+    topology = Topology.join([(f, len(v)) for v, f in parts])
+    droplets = tuple(Droplet(k, float(metrics.solid_moments(v, f)[0]), tuple(spec.velocity))
+                     for k, ((v, f), spec) in enumerate(zip(parts, specs)))
+    colliders = ()
+    if preset.forces.model == "paper":
+        colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
+    x = np.concatenate([v for v, _ in parts])
+    return Scene(topology, droplets, colliders), State(x)
+
+
+def constants(preset: Preset, vertices, faces) -> model.Constants:
+    """kg, ke, maxdisp (and per-edge 1/ke) from the preset's [forces], for one droplet's mesh."""
+    f = preset.forces
+    sigma = model.default_sigma(faces) if f.sigma is None else f.sigma
+    if f.mode == "raw":
+        c = model.Constants(kg=f.kg, ke=f.ke, maxdisp=f.maxdisp)
+    else:
+        c = model.normalised(vertices, faces, sigma=sigma, mu=f.mu)
+    if f.per_edge:
+        w = model.per_edge_inv_ke(vertices, faces, c.kg**2, project=f.per_edge_project)
+        scale = model.stable_scale(vertices, faces, w, sigma)
+        c = model.Constants(kg=c.kg * np.sqrt(scale), ke=c.ke, maxdisp=c.maxdisp, edge_inv_ke=w * scale)
+    return c
+
+
+def scene_constants(preset: Preset, scene_: Scene, state: State) -> model.Constants:
+    """The paper's constants for the whole scene: droplet 0's kg, ke and maxdisp (one set for all);
+    per-edge stiffness is solved droplet by droplet and concatenated."""
+    top = scene_.topology
+    per_droplet = [constants(preset, *top.droplet_mesh(d, state.x)) for d in range(top.n_droplets)]
+    first = per_droplet[0]
+    if first.edge_inv_ke is None or top.n_droplets == 1:
+        return first
+    # meshes.edges sorts (low, high) pairs, and droplets are numbered one after another, so the
+    # scene's edge list is the droplets' edge lists concatenated in order.
+    return model.Constants(first.kg, first.ke, first.maxdisp, np.concatenate([c.edge_inv_ke for c in per_droplet]))
+
+
+def repulsion(preset: Preset, n: int) -> str:
+    kind = preset.forces.repulsion
+    return ("barnes-hut" if n >= BARNES_HUT_FROM else "direct") if kind == "auto" else kind
+
+
+def integrator(preset: Preset, scene_: Scene, state: State):
+    """The preset's model as an integrator over `scene_`, starting from `state`."""
+    r, model_name = preset.run, preset.forces.model
+    if model_name == "paper":
+        from .models.paper import PaperRelaxation
+
+        c = scene_constants(preset, scene_, state)
+        return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch,
+                               repulsion=repulsion(preset, len(state.x)), theta=preset.forces.theta,
+                               threads=r.threads or None)
+    raise BadInput(f"{preset.source}: [forces] model: {model_name!r} is not available yet")
+
+
+def build_simulation(preset: Preset, vertices=None, faces=None):
+    """A tifluid.Simulation of a one-droplet preset (the public facade), from its start mesh."""
+    from .solver import Simulation
+
+    if vertices is None:
+        vertices, faces = build_mesh(preset)
+    c = constants(preset, vertices, faces)
+    r = preset.run
+    return Simulation(vertices, faces, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, box=r.box, dtype=r.dtype,
+                      arch=r.arch, edge_inv_ke=c.edge_inv_ke, repulsion=repulsion(preset, len(vertices)),
+                      theta=preset.forces.theta, threads=r.threads or None)
