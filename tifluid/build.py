@@ -38,6 +38,8 @@ def droplet_mesh(preset: Preset, spec, index: int = 0):
         _check_memory(_vertex_count(spec), f"{preset.source}: [mesh]")  # before the generator allocates
         vertices, faces = GENERATORS[spec.kind](spec)
     vertices, faces = meshes.normalised(vertices, faces, spec.radius)
+    if spec.mode and spec.amplitude and preset.forces.model != "liquid":  # the liquid adds it after relaxing
+        vertices = meshes.legendre_mode(vertices, spec.mode, spec.amplitude)
     if spec.perturb:
         noise = np.random.default_rng(preset.run.seed + index).normal(size=vertices.shape)
         vertices = vertices + noise * (spec.perturb * meshes.edge_lengths(vertices, faces).mean())
@@ -119,16 +121,38 @@ def repulsion(preset: Preset, n: int) -> str:
 
 
 def integrator(preset: Preset, scene_: Scene, state: State):
-    """The preset's model as an integrator over `scene_`, starting from `state`."""
-    r, model_name = preset.run, preset.forces.model
-    if model_name == "paper":
+    """(integrator, start state): the preset's model over `scene_`. Physical models may replace the
+    start (the liquid relaxes it to its discrete equilibrium before adding the shape mode)."""
+    r, f, name = preset.run, preset.forces, preset.forces.model
+    if name == "paper":
         from .models.paper import PaperRelaxation
 
         c = scene_constants(preset, scene_, state)
-        return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch,
-                               repulsion=repulsion(preset, len(state.x)), theta=preset.forces.theta,
-                               threads=r.threads or None)
-    raise BadInput(f"{preset.source}: [forces] model: {model_name!r} is not available yet")
+        return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch, repulsion=repulsion(preset, len(state.x)),
+                               theta=f.theta, threads=r.threads or None), state
+    from . import _ti
+
+    _ti.init(r.arch, r.threads or None)
+    if name == "surface-tension":
+        from .models.tension import SurfaceTension
+
+        return SurfaceTension(scene_, dtype=r.dtype, tolerance=r.tolerance, upkeep=f.upkeep), state
+    from .models.liquid import Liquid
+
+    fl, spec = preset.fluid, preset.droplet_specs()[0]
+    liquid = Liquid(scene_, dtype=_ti.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
+                    viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter)
+    return liquid, liquid.initial_state(state.x, mode=spec.mode, amplitude=spec.amplitude,
+                                        squeeze_mode=fl.squeeze_mode, squeeze_speed=fl.squeeze_speed)
+
+
+def step_limit(preset: Preset, integrator) -> int:
+    """How many steps a run makes: `duration` / dt (liquid), else `steps`, else (steps = "converge")
+    at most max_steps, stopping when the model converges. max_steps caps them all."""
+    r = preset.run
+    if r.duration is not None and hasattr(integrator, "dt"):
+        return min(int(np.ceil(r.duration / integrator.dt - 1e-9)), r.max_steps)
+    return r.max_steps if r.steps is None else r.steps
 
 
 def build_simulation(preset: Preset, vertices=None, faces=None):

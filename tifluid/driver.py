@@ -12,8 +12,9 @@ class Driver:
         self.preset = preset
         if scene is None:
             scene, state = build.scene(preset)
+        self.integrator, state = build.integrator(preset, scene, state)
         self.scene, self.state = scene, state
-        self.integrator = build.integrator(preset, scene, state)
+        self.limit = build.step_limit(preset, self.integrator)  # the run's last step
         self.previous = state.x.copy()  # positions at the last recorded row (for max_displacement)
         self._parts = None
 
@@ -23,7 +24,19 @@ class Driver:
 
     def advance(self, n: int = 1) -> None:
         """n steps (fewer if a statics model converges first). Raises Diverged."""
-        self.integrator.step(self.state, n)
+        if getattr(self.integrator, "multi_step", False):
+            self.integrator.step(self.state, n)
+            return
+        for _ in range(n):
+            self.integrator.step(self.state)
+            if self.converged:
+                break
+
+    def load(self, state) -> None:
+        """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""
+        self.state = state
+        load = getattr(self.integrator, "load", None)
+        load(state) if load else self.integrator.rebuild(self.scene, state)
 
     @property
     def converged(self) -> bool:

@@ -192,6 +192,16 @@ def edge_lengths(vertices, faces) -> np.ndarray:
     return np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
 
 
+def legendre_mode(vertices, l: int, amplitude: float, axis=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Each vertex moved radially about the origin: r -> r(1 + amplitude·P_l(cos θ)), θ from `axis`."""
+    from numpy.polynomial import legendre
+
+    v = np.asarray(vertices, np.float64)
+    r = np.linalg.norm(v, axis=1)
+    cos = v @ (np.asarray(axis, float) / np.linalg.norm(axis)) / np.where(r > 0, r, 1)
+    return v * (1 + amplitude * legendre.legval(cos, [0] * l + [1]))[:, None]
+
+
 def normalised(vertices, faces, radius: float = 1.0):
     """The mesh centred on its solid centroid and scaled to the radius of a sphere of equal volume."""
     from .metrics import solid_moments

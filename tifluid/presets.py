@@ -33,9 +33,10 @@ MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and pertu
 
 
 def spec(default, *, range=None, choices=None, auto=False, doc=""):
-    """A preset key: its default, allowed range (lo, hi) or choices, and whether "auto" is allowed (→ None)."""
+    """A preset key: its default, allowed range (lo, hi) or choices, and whether a word stands for
+    None: `auto=True` allows "auto", `auto="converge"` allows that word."""
     factory = (lambda: list(default)) if isinstance(default, list) else None
-    meta = dict(range=range, choices=choices, auto=auto, doc=doc)
+    meta = dict(range=range, choices=choices, auto="auto" if auto is True else auto, doc=doc)
     return field(default_factory=factory, metadata=meta) if factory else field(default=default, metadata=meta)
 
 
@@ -50,6 +51,8 @@ class Mesh:
     path: str = spec("", doc="mesh file, relative to the preset")
     radius: float = spec(1.0, range=(1e-6, 1e6), doc="the mesh is scaled to a sphere of this radius's volume")
     perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
+    mode: int = spec(0, range=(0, 8), doc="a Legendre shape mode l on the start (0: none), about z")
+    amplitude: float = spec(0.0, range=(-0.5, 0.5), doc="that mode's relative amplitude: r = R(1 + amplitude P_l(cos θ))")
 
 
 MODELS = ("paper", "surface-tension", "liquid")
@@ -73,6 +76,8 @@ class Forces:
     kg: float = spec(1.0, range=(1e-12, 1e12), doc="raw: repulsion constant")
     ke: float = spec(1.0, range=(1e-12, 1e12), doc="raw: spring constant")
     maxdisp: float = spec(0.05, range=(1e-12, 1e12), doc="raw: largest move per step")
+    upkeep: str = spec("smooth", choices=("off", "smooth", "remesh"),
+                       doc="physical models: mesh upkeep (tangential smoothing, or isotropic remeshing too)")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
     repulsion: str = spec("direct", choices=("direct", "barnes-hut", "auto"))
@@ -80,8 +85,25 @@ class Forces:
 
 
 @dataclass
+class Fluid:
+    """Physical models, SI units."""
+    surface_tension: float = spec(0.072, range=(1e-9, 1e3), doc="γ in N/m (water 0.072)")
+    density: float = spec(1000.0, range=(1e-6, 1e6), doc="ρ in kg/m³ (water 1000)")
+    viscosity: float = spec(0.0, range=(0.0, 1.0), doc="kinematic ν in m²/s (0: inviscid; water 1e-6)")
+    squeeze_mode: int = spec(0, range=(0, 8), doc="liquid: start with an l-mode velocity potential (0: none)")
+    squeeze_speed: float = spec(0.0, range=(-1e3, 1e3), doc="liquid: its peak surface speed in m/s")
+    filter: float = spec(0.0, range=(0.0, 0.99), doc="liquid: mild smoothing of φ against spurious modes (0: off)")
+
+
+@dataclass
 class Run:
-    steps: int = spec(100, range=(0, 10**8))
+    steps: int | None = spec(100, range=(0, 10**8), auto="converge",
+                             doc='steps, or "converge" (statics: until the tolerance, at most max_steps)')
+    max_steps: int = spec(5000, range=(1, 10**8), doc='the cap of steps = "converge"')
+    tolerance: float = spec(1e-8, range=(1e-15, 1.0), doc="statics: relative area change (or normal speed) to stop at")
+    dt: float | None = spec(None, range=(1e-12, 1e3), auto=True, doc="liquid: time step in s (auto: cfl x capillary limit)")
+    cfl: float = spec(0.5, range=(0.01, 1.0), doc="liquid: fraction of the capillary time-step limit")
+    duration: float | None = spec(None, range=(1e-9, 1e6), auto="none", doc="liquid: simulated seconds (sets the steps)")
     seed: int = spec(0, range=(0, 2**32 - 1))
     dtype: str = spec("f32", choices=("f32", "f64"))
     arch: str = spec("cpu", choices=("cpu", "gpu"))
@@ -118,11 +140,12 @@ class Output:
     video: bool = spec(True, doc="write video.mp4 (needs frames rendered)")
     gif: bool = spec(False)
     fps: int = spec(25, range=(1, 240))
+    speed: float = spec(1.0, range=(1e-6, 1e6), doc="liquid: video playback speed against simulated time")
     metrics_every: int = spec(0, range=(0, 10**8),
                               doc="metrics every k steps (0: at every frame step, and always the last)")
 
 
-SECTIONS = {"mesh": Mesh, "forces": Forces, "run": Run, "render": Render, "output": Output}
+SECTIONS = {"mesh": Mesh, "forces": Forces, "fluid": Fluid, "run": Run, "render": Render, "output": Output}
 
 
 @dataclass
@@ -131,6 +154,7 @@ class Preset:
     description: str = ""
     mesh: Mesh = field(default_factory=Mesh)
     forces: Forces = field(default_factory=Forces)
+    fluid: Fluid = field(default_factory=Fluid)
     run: Run = field(default_factory=Run)
     render: Render = field(default_factory=Render)
     output: Output = field(default_factory=Output)
@@ -143,7 +167,8 @@ class Preset:
         out: dict[str, Any] = {"name": self.name, "description": self.description}
         for section in SECTIONS:
             values = dataclasses.asdict(getattr(self, section))
-            out[section] = {k: ("auto" if v is None else v) for k, v in values.items()}
+            words = {f.name: f.metadata["auto"] for f in dataclasses.fields(SECTIONS[section])}
+            out[section] = {k: (words[k] if v is None else v) for k, v in values.items()}
         for section, key in (("mesh", "path"), ("render", "environment")):  # files relative to the preset
             if out[section][key]:
                 out[section][key] = str(Path(self.base_dir, out[section][key]).resolve())
@@ -173,11 +198,11 @@ def _check(where: str, key: str, kind, meta, value):
     def bad(expected):
         raise BadInput(f"{where} {key}: expected {expected}, got {value!r}")
 
-    if meta["auto"] and value == "auto":
+    if meta["auto"] and value == meta["auto"]:
         return None
     lo_hi = meta["range"]
     rng = f" in [{lo_hi[0]:g}, {lo_hi[1]:g}]" if lo_hi else ""
-    auto = ' or "auto"' if meta["auto"] else ""
+    auto = f' or "{meta["auto"]}"' if meta["auto"] else ""
     base = kind.replace(" | None", "")
     if base == "bool":
         if not isinstance(value, bool):
@@ -265,7 +290,7 @@ def _droplets(preset: Preset, mesh: dict, entries) -> list:
         where = f"{preset.source}: [[droplets]] {k}"
         kind = entry.get("kind", mesh.get("kind", Mesh.kind))
         inherited = {key: v for key, v in mesh.items()
-                     if key in ("kind", "radius", "perturb", *MESH_KINDS.get(kind, ()))}
+                     if key in ("kind", "radius", "perturb", "mode", "amplitude", *MESH_KINDS.get(kind, ()))}
         d = _section(Droplet, inherited | entry, where)
         _check_mesh_keys(where, d, [key for key in entry if key not in ("center", "velocity")], preset.base_dir)
         out.append(d)
@@ -294,7 +319,7 @@ def _check_mesh(preset: Preset, given: dict) -> None:
 def _check_mesh_keys(where: str, mesh: Mesh, given, base_dir) -> None:
     kind = mesh.kind
     for key in given:
-        if key not in ("kind", "radius", "perturb", *MESH_KINDS[kind]):
+        if key not in ("kind", "radius", "perturb", "mode", "amplitude", *MESH_KINDS[kind]):
             raise BadInput(f"{where} {key}: does not apply to kind {kind!r} (its keys: {', '.join(MESH_KINDS[kind])})")
     if kind == "file":
         if not mesh.path:
@@ -392,12 +417,12 @@ def dumps(preset: Preset) -> str:
     """The preset as TOML text that `load` reads back to an equal preset."""
     data = preset.to_dict()
     lines = [f"name = {_toml(data['name'])}", f"description = {_toml(data['description'])}"]
-    used = ("kind", "radius", "perturb", *MESH_KINDS[preset.mesh.kind])
+    used = ("kind", "radius", "perturb", "mode", "amplitude", *MESH_KINDS[preset.mesh.kind])
     data["mesh"] = {k: v for k, v in data["mesh"].items() if k in used}
     for section in SECTIONS:
         lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
     for d in preset.droplets or ():
-        used = ("kind", "radius", "perturb", "center", "velocity", *MESH_KINDS[d.kind])
+        used = ("kind", "radius", "perturb", "mode", "amplitude", "center", "velocity", *MESH_KINDS[d.kind])
         lines += ["", "[[droplets]]"] + [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(d).items() if k in used]
     return "\n".join(lines) + "\n"
 

@@ -97,7 +97,7 @@ def stop_on_signals(flag: dict):
 @dataclass
 class RunResult:
     out: Path
-    status: str  # done | diverged | interrupted
+    status: str  # done | unconverged | diverged | interrupted | failed
     steps: int  # steps completed
     rows: list = field(default_factory=list)
     exit_code: int = 0
@@ -120,16 +120,21 @@ def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
             png.unlink()
 
 
-def _is_record_step(preset: Preset, step: int) -> bool:
-    """Metrics every metrics_every-th step (by default at the frame steps), and always the last."""
-    every = preset.output.metrics_every or preset.output.frame_every
-    return step % every == 0 or step == preset.run.steps
+def _frame_due(preset: Preset, state: State, frames: int, dt) -> bool:
+    """Relaxations: every frame_every-th step. Models in time (dt): the first step at or after each
+    speed/fps of simulated time, so the video plays at simulated time × speed."""
+    o = preset.output
+    if dt is None:
+        return state.step % o.frame_every == 0
+    return state.time >= (frames + 1) * o.speed / o.fps * (1 - 1e-9)
 
 
-def _next_stop(preset: Preset, step: int, chunk: int) -> int:
+def _next_stop(preset: Preset, step: int, chunk: int, limit: int, dt) -> int:
     """The next step at which something must happen: a metrics row, a frame, a checkpoint, the end."""
+    if dt is not None:
+        return step + 1  # frames fall due by simulated time: look after every step
     o, every = preset.output, preset.run.checkpoint_every
-    stops = [preset.run.steps, step + chunk]
+    stops = [limit, step + chunk]
     for k in (o.metrics_every or o.frame_every, o.frame_every, every):
         if k:
             stops.append((step // k + 1) * k)
@@ -167,7 +172,7 @@ def _since_process_start() -> float | None:
 
 def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunResult:
     top = driver.scene.topology
-    record = {"status": "running", "step": 0, "steps": preset.run.steps, "preset": preset.to_dict(),
+    record = {"status": "running", "step": 0, "steps": driver.limit, "preset": preset.to_dict(),
               "command": list(argv) if argv else None, "versions": versions(), "arch": _ti.current_arch(),
               "threads": _ti.threads(), "dtype": preset.run.dtype, "model": preset.forces.model,
               "mesh": {"vertices": top.n_vertices, "faces": len(top.faces), "edges": len(top.edges),
@@ -182,38 +187,46 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
     flag: dict = {}
     status = "failed"
     timings.update(first_step_s=None, kernel_s=0.0, metrics_s=0.0, render_s=0.0, checkpoint_s=0.0)
-    bar = progress_bar(progress, preset.run.steps, driver.state.step)
-    state, every, chunk = driver.state, preset.run.checkpoint_every, 1
+    bar = progress_bar(progress, driver.limit, driver.state.step)
+    state, every, chunk, limit = driver.state, preset.run.checkpoint_every, 1, driver.limit
+    dt = getattr(driver.integrator, "dt", None) if preset.forces.model == "liquid" else None
     with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
         t0 = time.perf_counter()
         try:
-            while state.step < preset.run.steps and not flag:
+            while state.step < limit and not flag and not driver.converged:
                 first = timings["first_step_s"] is None  # alone: it pays for compiling the kernels
-                stop = state.step + 1 if first else _next_stop(preset, state.step, chunk)
+                stop = state.step + 1 if first else _next_stop(preset, state.step, chunk, limit, dt)
                 before, t = state.step, time.perf_counter()
                 driver.advance(stop - state.step)
                 state = driver.state
-                dt = time.perf_counter() - t
+                elapsed = time.perf_counter() - t
                 if first:
-                    timings["first_step_s"] = dt
+                    timings["first_step_s"] = elapsed
                 else:
-                    timings["kernel_s"] += dt
-                    chunk = max(1, int(CHUNK_SECONDS * (state.step - before) / max(dt, 1e-9)))
+                    timings["kernel_s"] += elapsed
+                    chunk = max(1, int(CHUNK_SECONDS * (state.step - before) / max(elapsed, 1e-9)))
                 bar.update(state.step - before)
+                frame = _frame_due(preset, state, book["frames"], dt)
+                last = state.step >= limit or driver.converged
                 t = time.perf_counter()
-                if _is_record_step(preset, state.step):
+                m = preset.output.metrics_every
+                if (state.step % m == 0 if m else frame) or last:
                     book["rows"] += driver.rows()
                 timings["metrics_s"] += time.perf_counter() - t
-                if frames and state.step % preset.output.frame_every == 0:
+                if frames and frame:
                     t = time.perf_counter()
                     frames.add(book["frames"], state.x, driver.faces)
                     book["frames"] += 1
                     timings["render_s"] += time.perf_counter() - t
-                if flag or (every and state.step % every == 0 and state.step < preset.run.steps):
+                if flag or (every and state.step % every == 0 and not last):
                     t = time.perf_counter()
                     _checkpoint(out, driver, book)
                     timings["checkpoint_s"] += time.perf_counter() - t
             status = "interrupted" if flag else "done"
+            if status == "done" and preset.run.steps is None and not driver.converged:
+                status = "unconverged"
+                print(f"tifluid: warning: not converged within run.max_steps = {limit} steps "
+                      f"(tolerance {preset.run.tolerance:g}); the last state is kept", file=sys.stderr)
         except Diverged as exc:
             status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
         finally:  # every exit, a failure too, finishes the files in flight and says how it ended
@@ -229,7 +242,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
             finally:
                 timings["finish_writes_s"] = time.perf_counter() - t
                 _finish(out, driver, book, record, status, timings, started)
-    code = {"done": 0, "diverged": 3, "interrupted": 130}[status]
+    code = {"done": 0, "unconverged": 0, "diverged": 3, "interrupted": 130}[status]
     return RunResult(out=out, status=status, steps=driver.state.step, rows=book["rows"], exit_code=code,
                      message=record.get("message", ""))
 
@@ -237,7 +250,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
 def _finish(out, driver, book, record, status, timings, started) -> None:
     """metrics.csv always; final.ply only when done; run.json with the status and timings."""
     fileio.write_text(out / "metrics.csv", metrics_csv(book["rows"]))
-    if status == "done":
+    if status in ("done", "unconverged"):
         fileio.write_bytes(out / "final.ply", ply_bytes(driver.state.x, driver.faces))
         (out / "checkpoint.npz").unlink(missing_ok=True)
     steps = max(driver.state.step - (timings["first_step_s"] is not None), 1)
@@ -280,8 +293,7 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     droplets = tuple(replace(d, volume=v) for d, v in zip(driver.scene.droplets, volumes))
     if topology.faces.shape == driver.scene.topology.faces.shape and np.array_equal(topology.faces,
                                                                                    driver.scene.topology.faces):
-        driver.state = state
-        driver.integrator.load(state)
+        driver.load(state)
     else:
         driver.set_scene(driver.scene.with_topology(topology, droplets), state)
     driver.previous, book["frames"], book["rows"] = previous, frames, read_metrics_csv(text)

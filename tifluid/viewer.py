@@ -123,8 +123,7 @@ class Viewer:
 
     def _load(self, x, step: int) -> None:
         """New positions for the running scene (a reset or a poke); velocities start from rest."""
-        self.driver.state = State(x, step=step)
-        self.driver.integrator.load(self.driver.state)
+        self.driver.load(State(x, step=step))
 
     @property
     def sim(self):

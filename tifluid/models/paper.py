@@ -11,6 +11,7 @@ from ..solver import Simulation
 
 class PaperRelaxation:
     converged = False  # a relaxation runs its steps; it has no convergence test
+    multi_step = True  # step(state, n) makes n steps and reads the positions back once
 
     def __init__(self, scene, state, constants, dtype="f32", arch="cpu", repulsion="direct", theta=0.5,
                  threads=None):
