@@ -80,12 +80,14 @@ def build_parser() -> argparse.ArgumentParser:
 def cmd_run(args) -> int:
     from . import presets, runner
 
-    overrides = list(args.overrides) + ([f"run.steps={args.steps}"] if args.steps is not None else [])
+    # --steps N: N steps, and the cap of a run by duration or to convergence
+    overrides = list(args.overrides) + ([f"run.steps={args.steps}", f"run.max_steps={args.steps}"]
+                                        if args.steps is not None else [])
     preset = presets.load(args.preset, overrides)
     out = args.out or Path("out") / preset.name
     result = runner.run(preset, out, overwrite=args.overwrite, resume=args.resume,
                         progress=not args.quiet, argv=sys.argv)
-    messages = {"done": f"done: {result.steps} steps",
+    messages = {"done": f"done: {result.steps} steps", "unconverged": f"unconverged after {result.steps} steps",
                 "diverged": f"{result.message}; frames and metrics so far are kept",
                 "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
     print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
