@@ -6,7 +6,10 @@ Topology helpers (`edges`, `neighbour_csr`) are plain numpy too.
 """
 from __future__ import annotations
 
+import logging
 import os
+import warnings
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -100,23 +103,47 @@ def ellipsoid(a: float = 1.0, b: float = 1.0, c: float = 2.0, subdivisions: int 
     return _out(v * np.array([a, b, c], float), f)
 
 
+MAX_FILE_BYTES = 1 << 30  # a binary STL of 20 M triangles
+
+
+@contextmanager
+def quiet_libraries():
+    """No numpy or trimesh warning reaches the user: what is wrong with a file is one BadInput line."""
+    log = logging.getLogger("trimesh")
+    level = log.level
+    log.setLevel(logging.CRITICAL + 1)
+    try:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore")
+            yield
+    finally:
+        log.setLevel(level)
+
+
 def load(path: str | os.PathLike):
     """Read any closed mesh trimesh reads (OBJ, PLY, STL, GLB, OFF) and validate it."""
+    from .fileio import check_regular_file
+
     path = Path(path)
-    if not path.is_file():
-        raise BadInput(f"{path}: mesh file not found")
+    try:
+        check_regular_file(path, MAX_FILE_BYTES, "a mesh file")
+    except (FileNotFoundError, NotADirectoryError):
+        raise BadInput(f"{path}: mesh file not found") from None
+    except OSError as exc:
+        raise BadInput(f"{path}: cannot read the mesh file ({exc.strerror or exc})") from None
     if path.stat().st_size == 0:
         raise BadInput(f"{path}: mesh file is empty")
     import trimesh  # imported here: it takes half a second, and generated meshes don't need it
 
-    try:
-        mesh = trimesh.load(path, force="mesh", process=True)
-    except Exception as exc:  # trimesh raises many types for unreadable files
-        raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-    if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-        raise BadInput(f"{path}: holds no triangles; expected a closed triangle mesh")
-    vertices, faces = _out(mesh.vertices, mesh.faces)
-    validate(vertices, faces, source=str(path))
+    with quiet_libraries():
+        try:
+            mesh = trimesh.load(path, force="mesh", process=True)
+        except Exception as exc:  # trimesh raises many types for unreadable files
+            raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
+        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
+            raise BadInput(f"{path}: holds no triangles; expected a closed triangle mesh")
+        vertices, faces = _out(mesh.vertices, mesh.faces)
+        validate(vertices, faces, source=str(path))
     if signed_volume(vertices, faces) < 0:  # consistently wound but inside-out: turn it round
         faces = np.ascontiguousarray(faces[:, ::-1])
     return vertices, faces
@@ -154,6 +181,11 @@ def validate(vertices, faces, source: str = "mesh") -> None:
     used = np.unique(faces)
     if len(used) != len(vertices):
         raise BadInput(f"{source}: {len(vertices) - len(used)} vertices belong to no face")
+    pinched = non_manifold_vertices(faces)
+    if len(pinched):
+        raise BadInput(f"{source}: non-manifold vertex {pinched[0]} (the faces around it form "
+                       f"more than one fan; {len(pinched)} such vertices in all); expected a surface "
+                       "that is a disc around every vertex")
     from scipy.sparse import coo_matrix
     from scipy.sparse.csgraph import connected_components
 
@@ -161,6 +193,31 @@ def validate(vertices, faces, source: str = "mesh") -> None:
     count = connected_components(graph, directed=False)[0]
     if count != 1:
         raise BadInput(f"{source}: has {count} separate components; expected one droplet")
+
+
+def non_manifold_vertices(faces) -> np.ndarray:
+    """Vertices whose incident faces form more than one fan (a bow-tie: two surfaces touching at a
+    point). `faces` must be closed and consistently wound: each directed edge once, and its reverse.
+
+    Corners (face, vertex) are joined across each edge: corner i of face f and the corner at the
+    same vertex of the face across edge (i, i+1). A manifold vertex's corners form one group.
+    """
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    faces = np.asarray(faces, np.int64)
+    n = int(faces.max()) + 1
+    start, end = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)  # half-edge 3f+i: corner i -> i+1
+    key = start * n + end
+    order = np.argsort(key)
+    twin = order[np.searchsorted(key[order], end * n + start)]  # the half-edge end -> start
+    across = 3 * (twin // 3) + (twin % 3 + 1) % 3  # that face's corner at `start`
+    corners = len(key)
+    graph = coo_matrix((np.ones(corners), (np.arange(corners), across)), shape=(corners, corners))
+    _, group = connected_components(graph, directed=False)
+    fans = np.unique(np.stack([start, group], axis=1), axis=0)[:, 0]  # one row per (vertex, fan)
+    counts = np.bincount(fans, minlength=n)
+    return np.flatnonzero(counts > 1)
 
 
 def signed_volume(vertices, faces) -> float:

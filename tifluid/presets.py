@@ -20,6 +20,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover
     import tomli as tomllib
 
+from . import fileio
 from .errors import BadInput
 
 # The checkout's presets/ (editable install), else the copy a plain `pip install .` puts in share/.
@@ -30,6 +31,13 @@ MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and pertu
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
 }
+# Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
+# device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
+MAX_PRESET_BYTES = 1 << 20
+MAX_MESH_BYTES = 1 << 30     # a binary STL of 20 M triangles
+MAX_IMAGE_BYTES = 1 << 28    # an environment image
+MAX_DEPTH = 16               # tables and arrays inside one another
+FOLDER_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}")
 
 
 def spec(default, *, range=None, choices=None, auto=False, doc=""):
@@ -144,10 +152,16 @@ def _describe(meta) -> str:
     return ""
 
 
+def shown(value, limit: int = 80) -> str:
+    """repr(value) cut to `limit` characters, for one-line messages."""
+    text = repr(value)
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _check(where: str, key: str, kind, meta, value):
     """The value converted to the key's type, or BadInput naming where, key and what was expected."""
     def bad(expected):
-        raise BadInput(f"{where} {key}: expected {expected}, got {value!r}")
+        raise BadInput(f"{where} {key}: expected {expected}, got {shown(value)}")
 
     if meta["auto"] and value == "auto":
         return None
@@ -209,19 +223,30 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
         if key not in top:
             raise _unknown(source, key, sorted(top))
         if key in SECTIONS and not isinstance(value, dict):
-            raise BadInput(f"{source}: [{key}] must be a table of keys, got {value!r}")
+            raise BadInput(f"{source}: [{key}] must be a table of keys, got {shown(value)}")
         if key in ("name", "description") and not isinstance(value, str):
-            raise BadInput(f"{source}: {key}: expected a string, got {value!r}")
+            raise BadInput(f"{source}: {key}: expected a string, got {shown(value)}")
     # The name becomes a folder (out/<name>, a report's member folders): it must not climb out.
-    if "name" in data and not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}", data["name"]):
+    name = data["name"] if "name" in data else default_name(source)
+    if not FOLDER_NAME.fullmatch(name):
         raise BadInput(f"{source}: name: expected letters, digits, '_', '-' or '.' (a folder name), "
-                       f"got {data['name']!r}")
+                       f"got {shown(name)}")
     sections = {name: _section(cls, data.get(name, {}), f"{source}: [{name}]") for name, cls in SECTIONS.items()}
-    preset = Preset(name=data.get("name", Path(source).stem), description=data.get("description", ""),
+    preset = Preset(name=name, description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
     _check_mesh(preset, data.get("mesh", {}))
     _check_render(preset)
     return preset
+
+
+def default_name(source: str) -> str:
+    """The name of a preset without a `name` key: its file's stem made a folder name.
+
+    Characters a folder name may not have become '-', leading dots and dashes go (so `...toml`,
+    stem `..`, never names the parent folder), and what is left empty becomes "preset".
+    """
+    stem = re.sub(r"[^A-Za-z0-9_.-]+", "-", Path(str(source)).stem).lstrip(".-")[:64]
+    return stem if FOLDER_NAME.fullmatch(stem) else "preset"
 
 
 MAX_SAMPLES = 1 << 26  # width·height·ssaa²: 64 M samples is about 1.5 GB of frame buffers
@@ -234,9 +259,10 @@ def _check_render(preset: Preset) -> None:
                        f"(width·height·ssaa²), got {r.width}x{r.height} at ssaa {r.ssaa}")
     if r.backdrop == "image":
         path = Path(preset.base_dir, r.environment)
-        if not r.environment or not path.is_file():
-            raise BadInput(f"{preset.source}: [render] environment: expected an image file for backdrop 'image', "
-                           f"not found: {path}")
+        where = f"{preset.source}: [render] environment"
+        if not r.environment or not path.exists():
+            raise BadInput(f"{where}: expected an image file for backdrop 'image', not found: {path}")
+        _regular(path, MAX_IMAGE_BYTES, "an image file", where)
 
 
 def _check_mesh(preset: Preset, given: dict) -> None:
@@ -249,8 +275,18 @@ def _check_mesh(preset: Preset, given: dict) -> None:
         if not preset.mesh.path:
             raise BadInput(f"{where} path: expected a mesh file for kind 'file'")
         path = preset.mesh_path()
-        if not path.is_file():
+        if not path.exists():
             raise BadInput(f"{where} path: mesh file not found: {path}")
+        _regular(path, MAX_MESH_BYTES, "a mesh file", f"{where} path")
+
+
+def _regular(path: Path, max_bytes: int, what: str, where: str) -> None:
+    try:
+        fileio.check_regular_file(path, max_bytes, what)
+    except BadInput as exc:
+        raise BadInput(f"{where}: {exc}") from None
+    except OSError as exc:
+        raise BadInput(f"{where}: cannot read {path} ({exc.strerror or exc})") from None
 
 
 def parse_overrides(items) -> dict:
@@ -262,8 +298,8 @@ def parse_overrides(items) -> dict:
         if not eq or not dot or not section or not key:
             raise BadInput(f"--set {item!r}: expected section.key=value, e.g. run.steps=50")
         try:
-            value = tomllib.loads(f"v = {text}")["v"]
-        except tomllib.TOMLDecodeError:
+            value = _loads(f"v = {text}", f"--set {name.strip()}")["v"]
+        except ValueError:  # not TOML (or an integer of thousands of digits): the text itself
             value = text
         out.setdefault(section, {})[key] = value
     return out
@@ -280,20 +316,45 @@ def merge(data: dict, overrides: dict) -> dict:
     return merged
 
 
-def preset_data(text: str, source: str = "<text>") -> dict:
-    """TOML text as data; BadInput if it is not TOML."""
+def _loads(text: str, source: str) -> dict:
+    """tomllib.loads, with BadInput for data nested deeper than MAX_DEPTH (tomllib itself
+    recurses once per level: a few hundred `[` exhaust Python's stack)."""
     try:
-        return tomllib.loads(text)
+        data = tomllib.loads(text)
+    except RecursionError:
+        data = None
+    if data is None or _depth(data) > MAX_DEPTH:
+        raise BadInput(f"{source}: nested too deep; expected tables and arrays at most {MAX_DEPTH} levels deep")
+    return data
+
+
+def _depth(data) -> int:
+    """How many tables and arrays deep `data` goes, counted without recursion."""
+    deepest, todo = 0, [(data, 1)]
+    while todo:
+        value, level = todo.pop()
+        if isinstance(value, (dict, list)):
+            deepest = max(deepest, level)
+            if level <= MAX_DEPTH:  # deeper is refused anyway
+                todo += [(v, level + 1) for v in (value.values() if isinstance(value, dict) else value)]
+    return deepest
+
+
+def preset_data(text: str, source: str = "<text>") -> dict:
+    """TOML text as data; BadInput if it is not TOML or nested too deep."""
+    try:
+        return _loads(text, source)
     except tomllib.TOMLDecodeError as exc:
         raise BadInput(f"{source}: not valid TOML ({exc})") from None
+    except ValueError:  # int() refuses thousands of digits
+        raise BadInput(f"{source}: not valid TOML (an integer of more than 4300 digits)") from None
 
 
 def read_toml(path: str | Path) -> dict:
+    """A preset file's data: a regular file of at most MAX_PRESET_BYTES, UTF-8 TOML."""
     path = Path(path)
-    if path.is_dir():
-        raise BadInput(f"{path}: is a folder; expected a preset .toml file")
     try:
-        text = path.read_bytes().decode("utf-8")
+        text = fileio.read_regular_file(path, MAX_PRESET_BYTES, "a preset .toml file").decode("utf-8")
     except FileNotFoundError:
         raise BadInput(f"{path}: preset not found (try `tifluid presets`)") from None
     except (OSError, UnicodeDecodeError) as exc:
