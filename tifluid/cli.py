@@ -1,12 +1,17 @@
 """`tifluid` command line: run, render, report, view, bench, presets.
 
-Exit codes: 0 done, 2 bad input, 3 diverged, 130 interrupted. Messages and progress go to
+Exit codes: 0 done, 1 a file could not be read or written (a full disk), 2 bad input, 3 diverged,
+130 interrupted (SIGINT or SIGTERM, at any moment, start-up included). Messages and progress go to
 stderr; stdout carries only data (paths written, tables, JSON).
 """
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
 
 from .errors import BadInput, TifluidError
@@ -149,7 +154,42 @@ COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "view": 
             "presets": cmd_presets}
 
 
+def _interrupt(signum, frame):
+    """SIGINT and SIGTERM: KeyboardInterrupt (exit 130, one line), but never inside an import.
+
+    A library that imports its optional parts under `except BaseException` (trimesh does) would
+    swallow the interrupt or turn it into an ImportError; during an import the signal is sent
+    again 50 ms later instead. A run's step loop installs its own handlers (runner.stop_on_signals).
+    """
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            retry = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+            retry.daemon = True
+            retry.start()
+            return
+        frame = frame.f_back
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _signals_interrupt():
+    if threading.current_thread() is not threading.main_thread():  # only the main thread sets handlers
+        yield
+        return
+    old = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
 def main(argv=None) -> int:
+    with _signals_interrupt():  # first: Taichi, numpy and trimesh take a second or two to import
+        return _main(argv)
+
+
+def _main(argv) -> int:
     try:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
@@ -159,9 +199,10 @@ def main(argv=None) -> int:
     except BrokenPipeError:  # `tifluid presets | head`: the reader left; nothing to say
         sys.stderr.close()
         return 0
-    except OSError as exc:  # a path the user gave that cannot be written or read
-        print(f"tifluid: error: {exc.filename or ''}: {exc.strerror or exc}".replace(": : ", ": "), file=sys.stderr)
-        return 2
+    except OSError as exc:  # a file that cannot be written or read (a full disk, no permission): exit 1
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"tifluid: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         print("tifluid: interrupted", file=sys.stderr)
         return 130

@@ -3,13 +3,19 @@
 `FrameWriter.add` hands an image over and returns; a small thread pool encodes the PNGs (zlib
 releases the GIL) and one thread feeds the frames, in order, to ffmpeg. Both queues are bounded,
 so a slow disk slows the producer down instead of filling memory. Every file appears whole:
-PNGs via `fileio.write_bytes`, videos under a temporary name renamed on close.
+PNGs via `fileio.write_bytes`, videos under a temporary name renamed on close only if ffmpeg
+succeeded.
 """
 from __future__ import annotations
 
+import errno
 import queue
+import re
+import subprocess
+import tempfile
 import threading
 from concurrent.futures import ThreadPoolExecutor
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -65,42 +71,65 @@ def _even(image: np.ndarray) -> np.ndarray:
 
 
 class _Video:
-    """One ffmpeg encoder, written to a temporary name and renamed into place by `finish`.
+    """One ffmpeg process fed raw RGB frames on stdin, writing a temporary name that `finish`
+    renames into place only if ffmpeg exits 0: a full disk never leaves a truncated video.
 
-    imageio-ffmpeg's `write_frames` directly (what `imageio.get_writer` wraps), because the
-    imageio FFMPEG plugin refuses to write .gif.
+    ffmpeg's messages are kept from the user's terminal; the last one goes into the OSError
+    that names the video. ffmpeg runs in its own session, so a Ctrl-C at the terminal reaches
+    only tifluid, which then finishes the video itself.
     """
 
     def __init__(self, path: Path, size: tuple, fps: float):
         import imageio_ffmpeg
 
+        self.path = Path(path)
         self._rename = atomic_path(path)
-        tmp = self._rename.__enter__()
-        if path.suffix == ".gif":
+        self._tmp = self._rename.__enter__()
+        if self.path.suffix == ".gif":
             # One pass: build a palette from all the frames, then map them onto it.
-            params = dict(codec="gif", pix_fmt_out="pal8", quality=None, output_params=[
-                "-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse", "-loop", "0"])
+            codec = ["-vcodec", "gif", "-pix_fmt", "pal8",
+                     "-filter_complex", "split[a][b];[a]palettegen[p];[b][p]paletteuse", "-loop", "0"]
         else:
-            # veryfast: a quarter of the default preset's CPU for a few percent more bytes,
-            # so the encoder keeps up beside the simulation on two cores
-            params = dict(codec="libx264", pix_fmt_out="yuv420p", quality=8, output_params=["-preset", "veryfast"])
+            # crf 10: imageio's quality 8; veryfast: a quarter of the default preset's CPU for a few
+            # percent more bytes, so the encoder keeps up beside the simulation on two cores
+            codec = ["-vcodec", "libx264", "-pix_fmt", "yuv420p", "-crf", "10", "-preset", "veryfast"]
+        rate = str(Fraction(fps).limit_denominator())
+        # never rescaled: the frames arrive with even sides (_even)
+        cmd = [imageio_ffmpeg.get_ffmpeg_exe(), "-y", "-v", "error", "-f", "rawvideo", "-vcodec", "rawvideo",
+               "-s", f"{size[0]}x{size[1]}", "-pix_fmt", "rgb24", "-r", rate, "-i", "-", "-an", *codec,
+               str(self._tmp)]
+        self._log = tempfile.TemporaryFile()
         try:
-            # macro_block_size=1: never rescale (300x300 stays 300x300).
-            self._writer = imageio_ffmpeg.write_frames(str(tmp), size, fps=fps, macro_block_size=1,
-                                                       ffmpeg_log_level="error", **params)
-            self._writer.send(None)        # start ffmpeg
+            self._proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                                          stderr=self._log, start_new_session=True)
         except BaseException as e:
+            self._log.close()
             self._rename.__exit__(type(e), e, e.__traceback__)
             raise
 
     def append(self, image: np.ndarray):
-        self._writer.send(np.ascontiguousarray(image))
+        try:
+            self._proc.stdin.write(np.ascontiguousarray(image).tobytes())
+        except OSError:  # ffmpeg has stopped (a broken pipe): say why it did
+            self._proc.wait()
+            raise self._failure() from None
+
+    def _failure(self) -> OSError:
+        self._log.seek(0)
+        said = self._log.read().decode("utf-8", "replace").replace(str(self._tmp), str(self.path))
+        lines = [line.strip() for line in said.splitlines() if line.strip()]
+        last = re.sub(r"^\[[^]]*\]\s*", "", lines[-1]) if lines else f"exit code {self._proc.returncode}"
+        code = errno.ENOSPC if "No space left" in said else errno.EIO
+        return OSError(code, f"ffmpeg failed: {last}", str(self.path))
 
     def finish(self, error: BaseException | None = None):
         try:
-            self._writer.close()           # flushes and waits for ffmpeg
-        except BaseException as e:
-            error = error or e
+            self._proc.stdin.close()       # end of the frames: ffmpeg writes the trailer and exits
+        except OSError:
+            pass                           # it has already stopped; its exit code says why
+        if self._proc.wait() != 0 and error is None:
+            error = self._failure()
+        self._log.close()
         if error is None:
             self._rename.__exit__(None, None, None)
         else:

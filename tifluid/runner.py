@@ -14,7 +14,7 @@ import signal
 import sys
 import threading
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -159,11 +159,13 @@ class RunResult:
 def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: exists and is not a folder; expected an output folder")
+    if overwrite or resume:
+        fileio.remove_stale_temps(out)  # left by a killed run; we hold the folder's lock
     if resume:
         if not (out / "checkpoint.npz").is_file():
             raise BadInput(f"{out}: nothing to resume (no checkpoint.npz); run without --resume")
         return
-    if out.is_dir() and any(out.iterdir()):
+    if out.is_dir() and any(p.name != fileio.LOCK_NAME for p in out.iterdir()):
         if not overwrite:
             raise BadInput(f"{out}: output folder is not empty; pass --overwrite to replace it or --resume to continue")
         for name in ("run.json", "metrics.csv", "final.ply", "video.mp4", "video.gif", "checkpoint.npz"):
@@ -189,13 +191,14 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
     if resume and preset.output.video and not preset.output.frames:
         raise BadInput(f"{preset.source}: [output] frames: --resume rebuilds the video from the frames on disk; "
                        "expected frames = true")
-    prepare_out(out, overwrite, resume)
-    started = time.perf_counter()
-    sim = build_simulation(preset, vertices, faces)
-    try:
-        return _run(preset, out, sim, vertices, faces, resume, progress, argv, started)
-    finally:
-        sim.close()
+    with fileio.lock_folder(out):  # one tifluid run per folder; BadInput naming the holder's pid
+        prepare_out(out, overwrite, resume)
+        started = time.perf_counter()
+        sim = build_simulation(preset, vertices, faces)
+        try:
+            return _run(preset, out, sim, vertices, faces, resume, progress, argv, started)
+        finally:
+            sim.close()
 
 
 def _run(preset, out, sim, vertices, faces, resume, progress, argv, started) -> RunResult:
@@ -253,11 +256,18 @@ def _run(preset, out, sim, vertices, faces, resume, progress, argv, started) -> 
 
 
 def _finish(out, sim, faces, state, record, status, timings, started) -> None:
-    """metrics.csv always; final.ply only when done; run.json with the status and timings."""
-    fileio.write_text(out / "metrics.csv", metrics_csv(state["rows"]))
-    if status == "done":
-        fileio.write_bytes(out / "final.ply", ply_bytes(sim.vertices, faces))
-        (out / "checkpoint.npz").unlink(missing_ok=True)
+    """metrics.csv always; final.ply only when done; run.json with the status and timings
+    (status "failed" when a file cannot be written, if run.json itself still can be)."""
+    try:
+        fileio.write_text(out / "metrics.csv", metrics_csv(state["rows"]))
+        if status == "done":
+            fileio.write_bytes(out / "final.ply", ply_bytes(sim.vertices, faces))
+            (out / "checkpoint.npz").unlink(missing_ok=True)
+    except OSError:
+        record.update(status="failed", step=sim.step_count, frames=state["frames"], timings=timings)
+        with suppress(OSError):  # the disk may be too full for run.json too; the first error is the one to report
+            fileio.write_json(out / "run.json", record)
+        raise
     timings["total_s"] = time.perf_counter() - started
     timings["ms_per_step"] = 1000 * (timings["loop_s"] - timings["render_s"]) / max(sim.step_count, 1)
     record.update(status=status, step=sim.step_count, frames=state["frames"], timings=timings)
