@@ -489,12 +489,17 @@ def finding(members: list, evolver_used: bool) -> str:
 
 def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True) -> Path:
     """Run every member, write report.html/.md/.json and the images into `out`; returns report.html."""
-    from . import frames, runner
-
     settings, members = load(preset_paths, overrides)
     out = Path(out)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: exists and is not a folder; expected an output folder")
+    with fileio.lock_folder(out):  # one tifluid writer per folder; BadInput naming the holder's pid
+        return _write_report(settings, members, out, overrides, progress)
+
+
+def _write_report(settings, members, out: Path, overrides, progress) -> Path:
+    from . import frames, runner
+
     use_evolver = evolver.available()
     entries = []
     for member in members:
