@@ -19,6 +19,7 @@ import numpy as np
 
 from . import meshes
 from ._ti import DTYPES, Pool, init, ti
+from .arguments import check_simulation_args
 from .errors import BadInput, Diverged
 from .scene import BoxClamp
 
@@ -136,12 +137,10 @@ class Simulation:
     def __init__(self, vertices, faces, kg: float, ke: float, maxdisp: float,
                  box=(1e9, 1e9, 1e9), dtype: str = "f32", arch: str = "cpu",
                  edge_inv_ke=None, repulsion: str = "direct", theta: float = 0.5, threads: int | None = None):
-        if dtype not in DTYPES:
-            raise BadInput(f"dtype: expected 'f32' or 'f64', got {dtype!r}")
-        if arch not in ("cpu", "gpu"):
-            raise BadInput(f"arch: expected 'cpu' or 'gpu', got {arch!r}")
+        # every argument checked before any Taichi field exists (a failed field build poisons the process)
+        vertices, faces, edge_inv_ke = check_simulation_args(vertices, faces, kg, ke, maxdisp, box, dtype, arch,
+                                                             edge_inv_ke, repulsion, theta, threads)
         self.arch = init(arch, threads)
-        vertices = np.asarray(vertices, np.float64)
         self.faces = np.ascontiguousarray(faces, np.int32)
         self.edges = meshes.edges(self.faces)
         self.offsets, self.neighbours, edge_of = meshes.neighbour_csr(len(vertices), self.edges)
