@@ -22,10 +22,31 @@ else:  # pragma: no cover
 
 from .errors import BadInput
 
-# The checkout's presets/ (editable install), else the copy a plain `pip install .` puts in share/.
-PRESET_DIR = next((d for d in (Path(__file__).resolve().parent.parent / "presets",
-                               Path(sys.prefix) / "share" / "tifluid" / "presets") if d.is_dir()),
-                  Path(__file__).resolve().parent.parent / "presets")
+
+
+def _preset_dir() -> Path:
+    """The checkout's presets/ when tifluid runs from its source tree (next to its pyproject.toml),
+    else the installed package data `tifluid.presets_data` (the same files). Never a folder that
+    merely happens to be called presets/ beside an installed tifluid (site-packages/presets)."""
+    root = Path(__file__).resolve().parent.parent
+    if (root / "presets").is_dir() and 'name = "tifluid"' in _text(root / "pyproject.toml"):
+        return root / "presets"
+    try:
+        from importlib.resources import files
+
+        return Path(str(files("tifluid") / "presets_data"))  # a plain folder in an installed tifluid
+    except (ImportError, TypeError):  # pragma: no cover
+        return root / "presets"
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return ""
+
+
+PRESET_DIR = _preset_dir()
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
