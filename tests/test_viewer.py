@@ -74,6 +74,11 @@ key o              # save and print the run command
 state saved.json
 screenshot shot.png
 wait 1
+key space          # pause: the next two frames differ only by the wireframe
+screenshot no-wire.png
+key w
+screenshot wire.png
+wait 1
 quit
 """
 
@@ -152,6 +157,15 @@ def test_screenshot_shows_the_droplet(session):
     assert shot.shape == (300, 500, 3)  # 300x300 image + the 200 px panel
     assert shot.std() > 10  # not blank
     assert droplet_pixels(shot[:, :300]) > 0.9
+
+
+@needs_xvfb
+def test_a_screenshot_shows_the_state_at_its_place_in_the_script(session):
+    import imageio.v3 as iio
+
+    before, after = (iio.imread(session[0] / name)[..., :3].astype(int)[:, :300] for name in ("no-wire.png", "wire.png"))
+    changed = np.abs(before - after).max(axis=-1) > 40
+    assert changed.mean() > 0.01  # the wireframe appeared after `key w`, not already before it
 
 
 # --------------------------------------------------------------------------------------------

@@ -242,8 +242,12 @@ def table(result: dict) -> str:
     return "\n".join(lines)
 
 
-def run(quick: bool = False, json_path=None) -> str:
-    result = measure(quick, log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
+def _log(quiet: bool):
+    return (lambda msg: None) if quiet else (lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
+
+
+def run(quick: bool = False, json_path=None, quiet: bool = False) -> str:
+    result = measure(quick, log=_log(quiet))
     if json_path:
         fileio.write_json(json_path, result)
     return table(result)

@@ -16,7 +16,9 @@ class _Parser(argparse.ArgumentParser):
     """argparse that reports bad arguments as one line and exit code 2, like every other bad input."""
 
     def error(self, message):
-        raise BadInput(f"{self.prog}: {message}")
+        exc = BadInput(f"{message} (see `{self.prog} --help`)")
+        exc.prog = self.prog  # printed as "tifluid run: error: ...", one prefix
+        raise exc
 
 
 def _positive(text: str) -> int:
@@ -25,16 +27,42 @@ def _positive(text: str) -> int:
     return int(text)
 
 
-def _preset_args(p, out_default="out/<preset name>"):
+QUIET = "no progress or status lines on stderr; warnings, errors and the data on stdout stay"
+
+SCRIPT_FORMAT = """\
+script format (--script FILE): one command a line, `#` starts a comment; the commands run at
+the start of a frame, in order, before its step:
+  wait N            let N frames pass (N steps unless paused)
+  key K             as if K were pressed: space r p c w s o escape
+  drag DX DY        as if the mouse dragged DX, DY pixels (y down)
+  wheel N           N wheel notches (positive zooms in)
+  set NAME VALUE    move a slider (sigma, mu, radius; kg, ke, maxdisp in raw mode)
+  screenshot FILE   save the window as the commands above left it (the rest run next frame)
+  state FILE        write the state (step, metrics, constants, camera) as JSON
+  quit
+A script that ends without `quit` leaves the window to the user. Example:
+  wait 50
+  screenshot phong.png
+  key c
+  screenshot next-shading.png
+  quit
+"""
+
+
+def _preset_args(p, out_default="out/<preset name>", quiet=True):
     p.add_argument("preset", help="a preset file, or the name of a shipped preset (see `tifluid presets`)")
     p.add_argument("--out", type=Path, help=f"output folder (default {out_default})")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override any preset key, e.g. --set run.steps=50 (repeatable)")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    if quiet:
+        p.add_argument("--quiet", action="store_true", help=QUIET)
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(prog="tifluid", description="Liquids in zero gravity: a droplet shaped by surface tension.")
+    parser.add_argument("--version", action="version", version=f"tifluid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("run", help="simulate a preset and write run.json, metrics.csv, final.ply, frames/, video.mp4")
@@ -59,11 +87,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder (default out/report)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                    help="override a key in every member, e.g. --set run.steps=100")
-    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace what an earlier report left in --out")
+    p.add_argument("--quiet", action="store_true", help=QUIET)
 
-    p = sub.add_parser("view", help="a live window (X11): tune a droplet, save it as a preset for `tifluid run`")
-    _preset_args(p, out_default="out")
-    p.add_argument("--script", type=Path, help="run the commands in this file (see tifluid.viewer)")
+    p = sub.add_parser("view", help="a live window (X11): tune a droplet, save it as a preset for `tifluid run`",
+                       epilog=SCRIPT_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _preset_args(p, out_default="out", quiet=False)
+    p.add_argument("--script", type=Path, help="play the commands in this file (format below)")
     p.add_argument("--fps", action="store_true",
                    help="no window: print frames per second of step + render for the preset and icospheres 4, 5")
     p.add_argument("--frames", type=_positive, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
@@ -72,6 +102,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="small sizes only (under a minute)")
     p.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     p.add_argument("--out", type=Path, help="write bench.json into this folder")
+    p.add_argument("--markdown", action="store_true", help="print the README's speed table as Markdown")
+    p.add_argument("--quiet", action="store_true", help=QUIET)
 
     sub.add_parser("presets", help="list the shipped presets")
     return parser
@@ -88,7 +120,8 @@ def cmd_run(args) -> int:
     messages = {"done": f"done: {result.steps} steps",
                 "diverged": f"{result.message}; frames and metrics so far are kept",
                 "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
-    print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
+    if result.status != "done" or not args.quiet:
+        print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
     print(out)
     return result.exit_code
 
@@ -102,21 +135,44 @@ def cmd_render(args) -> int:
             overrides.append(f"render.{key}={getattr(args, key)!r}".replace("'", '"'))
     if args.wireframe:
         overrides.append("render.wireframe=true")
-    preset = presets.load(args.preset, overrides) if args.preset else presets.from_dict(
-        presets.merge({}, presets.parse_overrides(overrides)), source="--set")
+    run_json = args.mesh.parent / "run.json"
+    if args.preset:
+        preset = presets.load(args.preset, overrides)
+    elif run_json.is_file():  # a run's final.ply: its preset, and its camera (framed on the start)
+        preset = presets.from_dict(presets.merge(_run_preset(run_json), presets.parse_overrides(overrides)),
+                                   source=str(run_json))
+    else:
+        preset = presets.from_dict(presets.merge({}, presets.parse_overrides(overrides)), source="--set")
     vertices, faces = meshes.load(args.mesh)
+    framed_on = runner.build_mesh(preset)[0] if run_json.is_file() and not args.preset else vertices
     r = preset.render
-    image = render.render(vertices, faces, camera=runner.camera_for(preset, vertices), width=r.width,
+    image = render.render(vertices, faces, camera=runner.camera_for(preset, framed_on), width=r.width,
                           height=r.height, ssaa=r.ssaa, **runner.render_style(preset))
     render.write_png(args.out, image)
     print(args.out)
     return 0
 
 
+def _run_preset(run_json: Path) -> dict:
+    """The resolved preset a run recorded in its run.json, as preset data (its mesh keys only)."""
+    import json
+
+    from .presets import MESH_KINDS
+
+    try:
+        data = json.loads(run_json.read_text(encoding="utf-8"))["preset"]
+        mesh = data["mesh"]
+        data["mesh"] = {k: v for k, v in mesh.items() if k in ("kind", "radius", "perturb", *MESH_KINDS[mesh["kind"]])}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BadInput(f"{run_json}: cannot read the run's preset ({exc}); pass --preset") from None
+    return data
+
+
 def cmd_report(args) -> int:
     from . import report
 
-    print(report.make_report(args.presets, args.out, args.overrides, progress=not args.quiet))
+    print(report.make_report(args.presets, args.out, args.overrides, progress=not args.quiet,
+                             overwrite=args.overwrite))
     return 0
 
 
@@ -130,7 +186,11 @@ def cmd_view(args) -> int:
 def cmd_bench(args) -> int:
     from . import bench
 
-    print(bench.run(quick=args.quick, json_path=args.json or (args.out / "bench.json" if args.out else None)))
+    json_path = args.json or (args.out / "bench.json" if args.out else None)
+    if args.markdown:
+        print(bench.markdown(quick=args.quick, json_path=json_path, quiet=args.quiet))
+    else:
+        print(bench.run(quick=args.quick, json_path=json_path, quiet=args.quiet))
     return 0
 
 
@@ -154,7 +214,7 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         return COMMANDS[args.command](args)
     except TifluidError as exc:
-        print(f"tifluid: error: {exc}", file=sys.stderr)
+        print(f"{getattr(exc, 'prog', 'tifluid')}: error: {exc}", file=sys.stderr)
         return exc.exit_code
     except BrokenPipeError:  # `tifluid presets | head`: the reader left; nothing to say
         sys.stderr.close()

@@ -326,9 +326,12 @@ def resolve_path(name: str | Path) -> Path:
     """A preset path as given, or the name of a shipped preset (`paper`, `paper.toml`)."""
     path = Path(name)
     if not path.exists():
-        shipped = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
-        if shipped.is_file():
-            return shipped
+        candidate = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+        if candidate.is_file():
+            return candidate
+        close = difflib.get_close_matches(path.stem, [p.stem for p in shipped()], n=1)
+        if len(path.parts) == 1 and close:  # a bare name, perhaps a shipped preset misspelt
+            raise BadInput(f"{name}: preset not found; did you mean {close[0]!r}? (`tifluid presets` lists them)")
     return path
 
 

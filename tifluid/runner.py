@@ -303,6 +303,10 @@ def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None =
     """A tqdm bar on stderr (stdout is for data), or one that does nothing."""
     if not enabled:
         return _NoProgress()
+    if not sys.stderr.isatty():  # a log file or CI: a line every 10%, not \r updates
+        from .progress import PlainProgress
+
+        return PlainProgress(total, initial, desc)
     from tqdm import tqdm
 
     return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="step", dynamic_ncols=True,

@@ -23,19 +23,9 @@ makes `tifluid run` reproduce the window's state exactly. A poke is not recorded
 after one (before `r`) warns on stderr.
 
 `--script FILE` drives a session from a text file, one command a line, run by this loop
-itself (`#` starts a comment):
-
-    wait N            let N frames pass (N steps unless paused)
-    key K             as if K were pressed: space r p c w s o escape
-    drag DX DY        as if the mouse dragged DX, DY pixels (y down)
-    wheel N           N wheel notches (positive zooms in)
-    set NAME VALUE    move a slider (sigma, mu, radius or kg, ke, maxdisp)
-    screenshot FILE   save this frame's window as a PNG
-    state FILE        write the state (step, metrics, constants, camera) as JSON
-    quit
-
-Commands run at the start of a frame, before its step. A script that ends without `quit`
-leaves the window to the user.
+itself; its format is `tifluid.cli.SCRIPT_FORMAT`, shown by `tifluid view --help`. A
+`screenshot` saves the frame as the commands before it left it: the commands after it wait
+for the next frame.
 """
 from __future__ import annotations
 
@@ -355,8 +345,9 @@ class Window:
             elif command == "set":
                 self.v.set_param(args[0], float(args[1]))
                 self.show_param(args[0])
-            elif command == "screenshot":
+            elif command == "screenshot":  # this frame, as the commands so far left it
                 self.screenshot = Path(args[0])
+                break
             elif command == "state":
                 fileio.write_json(args[0], self.v.state() | {"fps": self.fps})
             elif command == "quit":
