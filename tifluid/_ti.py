@@ -2,12 +2,21 @@
 
 Everything else imports `taichi` through here so that the environment is set before
 Taichi loads (no banner, no version check over the network) and `ti.init` runs once.
+
+Taichi's C++ core writes its own messages straight to file descriptors 1 and 2 (stdout is for
+data): "libcuda.so lib not found", "RHI Error: Can not create Vulkan instance", and, with two
+processes at once, "Lock .../ticache.lock failed" when the kernel cache is opened (in `ti.init`)
+and written back (when Taichi shuts down). Those moments run inside `_captured`, so the user
+sees at most tifluid's own line ("no GPU found: running on the CPU").
 """
 from __future__ import annotations
 
+import atexit
 import contextlib
+import io
 import os
 import sys
+import tempfile
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
@@ -38,26 +47,75 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
                   log_level=ti.WARN)
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
-    # ti.init prints "[Taichi] Starting on arch=..." to stdout, which is for data; the arch
-    # it starts on is returned (and recorded in run.json) instead.
-    with open(os.devnull, "w") as devnull, contextlib.redirect_stdout(devnull):
+    # ti.init also prints "[Taichi] Starting on arch=..."; the arch it starts on is returned
+    # (and recorded in run.json) instead.
+    with _captured():
         ti.init(**kwargs)
+        _first_kernel()  # opens the kernel cache now, inside the capture
+    atexit.register(_shut_down)
     _state.update(want=(arch, threads or 0), arch=ti.lang.impl.current_cfg().arch.name)
+    if arch == "gpu" and _state["arch"] not in ("cuda", "vulkan"):
+        print("tifluid: no GPU found: running on the CPU", file=sys.stderr)
     return _state["arch"]
 
 
 def _gpu():
-    """CUDA, else Vulkan, else the CPU with a note. Not `ti.gpu`: its OpenGL probe can crash the
-    process on a machine without a GPU."""
+    """CUDA, else Vulkan, else the CPU. Not `ti.gpu`: its OpenGL probe can crash the process on a
+    machine without a GPU."""
     from taichi._lib import core
 
-    with open(os.devnull, "w") as devnull, contextlib.redirect_stderr(devnull):
+    with _captured():
         if core.with_cuda():
             return ti.cuda
         if core.with_vulkan():
             return ti.vulkan
-    print("tifluid: no CUDA or Vulkan GPU found; running on the CPU", file=sys.stderr)
     return ti.cpu
+
+
+def _first_kernel() -> None:
+    @ti.kernel
+    def nothing():
+        for _ in range(1):
+            pass
+
+    nothing()
+
+
+@contextlib.contextmanager
+def _captured():
+    """Run a block with file descriptors 1 and 2 (and sys.stdout/err) pointing at a temporary
+    file; if the block fails, what it wrote goes to stderr after the error's own message."""
+    for stream in (sys.stdout, sys.stderr):
+        stream.flush()
+    with tempfile.TemporaryFile() as tmp:
+        saved = [os.dup(fd) for fd in (1, 2)]
+        try:
+            for fd in (1, 2):
+                os.dup2(tmp.fileno(), fd)
+            with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(io.StringIO()):
+                yield
+        except BaseException:
+            failed = True
+            raise
+        else:
+            failed = False
+        finally:
+            for fd, copy in zip((1, 2), saved):
+                os.dup2(copy, fd)
+                os.close(copy)
+            if failed:
+                tmp.seek(0)
+                sys.stderr.write(tmp.read().decode(errors="replace"))
+
+
+def _shut_down() -> None:
+    """Shut Taichi down at exit while its messages are captured (it writes the kernel cache back
+    then). Fields and ndarrays left alive are released by Taichi as having no program."""
+    try:
+        with _captured():
+            ti.reset()
+    except Exception:  # pragma: no cover - nothing useful to say at exit
+        pass
 
 
 def current_arch() -> str | None:
