@@ -1,6 +1,8 @@
-"""`tifluid report`: the default comparison runs, its HTML carries report.json's numbers, the
-verdicts follow the numbers, Surface Evolver (when installed) keeps every mesh round, and a real
-headless browser shows the page."""
+"""`tifluid report`: the default comparison runs, its HTML carries report.json's numbers and
+embeds every image, the verdicts follow the numbers (checked against trimesh's mass properties
+and numpy on final.ply), Surface Evolver (when installed) rounds the spring model's deformed
+shapes again, one camera frames every member, and a real headless browser shows the page alone."""
+import base64
 import json
 import shutil
 import subprocess
@@ -10,6 +12,7 @@ from pathlib import Path
 import imageio.v3 as iio
 import numpy as np
 import pytest
+import trimesh
 
 from tifluid import evolver, meshes, report
 from tifluid.errors import BadInput
@@ -114,70 +117,116 @@ def test_html_tables_carry_the_json_numbers(default_report):
         assert "| " + " | ".join(row) + " |" in md
 
 
-def test_every_image_exists_and_is_a_png(default_report):
+def images_per_member():
+    return 4 if evolver.available() else 3  # first, final, (Surface Evolver,) contact sheet
+
+
+def test_every_image_is_embedded_and_also_written_for_the_markdown(default_report):
     html_path, data = default_report
     page = parse(html_path)
     folder = html_path.parent
-    assert len(page.images) == len(report.PLOTS) + 3 * len(data["members"])
+    assert len(page.images) == len(report.PLOTS) + images_per_member() * len(data["members"])
     referenced = set(data["plots"].values()) | {m["images"][k] for m in data["members"]
-                                                for k in ("first", "final", "sheet")}
-    assert set(page.images) == referenced
+                                                for k in ("first", "final", "sheet", "evolver") if k in m["images"]}
+    assert len(referenced) == len(page.images)
+    written = {folder / path: (folder / path).read_bytes() for path in referenced}
     for src in page.images:
-        assert "://" not in src and not src.startswith("/")  # beside the HTML, no URLs
-        path = folder / src
-        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-        image = iio.imread(path)
+        assert src.startswith("data:image/png;base64,")  # the page needs no file beside it
+        png = base64.b64decode(src.split(",", 1)[1])
+        assert png[:8] == b"\x89PNG\r\n\x1a\n" and png in written.values()
+        image = iio.imread(png)
         assert image.ndim == 3 and image.shape[2] in (3, 4) and image.std() > 5  # not blank
+    md = (folder / "report.md").read_text()
+    assert all(f"]({path})" in md for path in referenced)
     first = iio.imread(folder / data["members"][0]["images"]["first"])
     sheet = iio.imread(folder / data["members"][0]["images"]["sheet"])
     assert sheet.shape[0] > first.shape[0] and sheet.shape[1] > 3 * first.shape[1]  # 2 rows of 4
     assert not any(p.name.startswith(".") for p in folder.rglob("*"))  # no temporary files left
 
 
+def independent_shape(path):
+    """Pole ratio, solid axis ratio and radius deviation of a PLY, from trimesh and numpy alone:
+    the second moments S = tr(I)/2 - I from trimesh's inertia tensor about the centre of mass."""
+    mesh = trimesh.load(path, process=False)
+    inertia = mesh.moment_inertia
+    s = np.trace(inertia) / 2 * np.eye(3) - inertia
+    eig = np.linalg.eigvalsh(s)
+    r = np.linalg.norm(mesh.vertices - mesh.center_mass, axis=1)
+    return {"pole_ratio": np.sqrt(s[2, 2] / ((s[0, 0] + s[1, 1]) / 2)), "axis_ratio": np.sqrt(eig[-1] / eig[0]),
+            "radius_deviation": r.std() / r.mean()}
+
+
 def test_verdicts_follow_the_numbers(default_report):
-    _, data = default_report
+    html_path, data = default_report
     members = by_name(data)
-    football, ico = members["football"], members["icosphere"]
-    assert football["table"][-1]["pole_ratio"] >= 1.3
-    assert football["verdict"]["kind"] == "prolate" and "prolate along the pole axis" in football["verdict"]["text"]
-    assert f"{football['table'][-1]['pole_ratio']:.3f}" in football["verdict"]["text"]
-    assert ico["verdict"] == {"kind": "round", "text": report.verdict(ico["table"][-1], ico["table"][0])["text"]}
-    assert ico["verdict"]["text"].startswith("stays round: sphericity 0.99")
+    shapes = {name: independent_shape(html_path.parent / m["files"]["final_mesh"]) for name, m in members.items()}
+    for name, m in members.items():
+        for key, value in shapes[name].items():
+            assert m["table"][-1][key] == pytest.approx(value, rel=1e-6), (name, key)
+    # the paper's octasphere: round axes, but visible tips at the six degree-4 vertices
+    assert shapes["paper"]["axis_ratio"] < 1.01 and shapes["paper"]["radius_deviation"] > 0.04
+    assert members["paper"]["verdict"]["kind"] == "tipped" and "round:" not in members["paper"]["verdict"]["text"]
+    assert shapes["football"]["pole_ratio"] >= 1.3
+    football = members["football"]["verdict"]
+    assert football["kind"] == "prolate" and f"pole ratio {shapes['football']['pole_ratio']:.3f}" in football["text"]
+    assert shapes["icosphere"]["radius_deviation"] < 0.02 and shapes["icosphere"]["axis_ratio"] < 1.01
+    assert members["icosphere"]["verdict"]["text"].startswith("stays round: sphericity 0.99")
     assert members["football-fixed"]["verdict"]["kind"] == "round"
-    assert "Spring model: 3 of 4 meshes round; football prolate." in data["finding"]
-    for m in data["members"]:  # every verdict is recomputed from the numbers it shows
-        final = {k: m["series"][k][-1] for k in m["series"]}
-        assert m["verdict"]["kind"] == report.shape_kind(final)
+    assert "Spring model: 2 of 4 meshes round; paper tipped, football prolate." in data["finding"]
 
 
 @pytest.mark.parametrize("values,kind,words", [
-    (dict(axis_ratio=1.02, sphericity=0.998, pole_ratio=1.0), "round", "round: sphericity 0.9980"),
-    (dict(axis_ratio=3.5, sphericity=0.82, pole_ratio=3.5), "prolate", "pole ratio 3.500"),
-    (dict(axis_ratio=1.46, sphericity=0.93, pole_ratio=0.685), "oblate", "oblate"),
-    (dict(axis_ratio=1.45, sphericity=0.964, pole_ratio=1.02), "uneven", "axis ratio 1.450"),
-    (dict(axis_ratio=1.01, sphericity=0.96, pole_ratio=1.01), "uneven", "uneven"),  # not round enough
-    (dict(axis_ratio=1.10, sphericity=0.99, pole_ratio=1.10), "prolate", "prolate"),
+    (dict(axis_ratio=1.02, sphericity=0.998, pole_ratio=1.0, radius_deviation=0.01), "round", "round: sphericity 0.9980"),
+    (dict(axis_ratio=1.00, sphericity=0.975, pole_ratio=1.0, radius_deviation=0.055), "tipped", "radius deviation 0.055"),
+    (dict(axis_ratio=3.5, sphericity=0.82, pole_ratio=3.5, radius_deviation=0.34), "prolate", "pole ratio 3.500"),
+    (dict(axis_ratio=1.46, sphericity=0.93, pole_ratio=0.685, radius_deviation=0.2), "oblate", "oblate"),
+    (dict(axis_ratio=1.45, sphericity=0.964, pole_ratio=1.02, radius_deviation=0.2), "uneven", "axis ratio 1.450"),
+    (dict(axis_ratio=1.01, sphericity=0.96, pole_ratio=1.01, radius_deviation=0.01), "uneven", "uneven"),
+    (dict(axis_ratio=1.10, sphericity=0.99, pole_ratio=1.10, radius_deviation=0.05), "prolate", "prolate"),
 ])
 def test_verdict_thresholds(values, kind, words):
-    v = report.verdict(values, start=dict(axis_ratio=1.0, sphericity=1.0, pole_ratio=1.0))
+    v = report.verdict(values, start=dict(axis_ratio=1.0, sphericity=1.0, pole_ratio=1.0, radius_deviation=0.0))
     assert v["kind"] == kind and words in v["text"]
     assert v["text"].startswith("stays" if kind == "round" else "becomes")
+    assert (kind == "round") == ("round:" in v["text"])  # only a round shape is called round
 
 
-def test_surface_evolver_keeps_every_mesh_round(default_report):
-    _, data = default_report
+def test_surface_evolver_rounds_the_spring_models_shapes_again(default_report):
+    html_path, data = default_report
     members = by_name(data)
     if not evolver.available():
         assert all(m["evolver"]["text"] == report.NOT_INSTALLED for m in data["members"])
         pytest.skip("Surface Evolver (`evolver`) is not installed")
     assert data["evolver"]["available"]
-    assert members["icosphere"]["evolver"]["metrics"]["sphericity"] >= 0.998
-    assert members["football"]["evolver"]["metrics"]["axis_ratio"] <= 1.01
-    assert members["football"]["evolver"]["kind"] == "round"  # the football is the spring model's
-    assert data["finding"].endswith("not from surface tension.")
-    for m in data["members"]:
+    for m in data["members"]:  # Evolver started from the final shape and kept its volume
         assert m["evolver"]["status"] == "ok"
-        assert m["evolver"]["table"]["volume_ratio"] == pytest.approx(1.0, abs=1e-6)  # same volume
+        assert m["evolver"]["table"]["volume_ratio"] == pytest.approx(m["table"][-1]["volume_ratio"], rel=1e-6)
+    football = members["football"]
+    assert football["table"][-1]["pole_ratio"] >= 1.3  # it started from a football ...
+    assert football["evolver"]["metrics"]["axis_ratio"] <= 1.01  # ... and surface tension rounds it
+    assert members["paper"]["evolver"]["metrics"]["radius_deviation"] <= 0.01  # the tips go too
+    assert all(m["evolver"]["kind"] == "round" for m in data["members"])
+    assert data["finding"].endswith("Evolver rounds paper, football again: the deformation is the spring "
+                                    "model's, not surface tension's.")
+
+
+def test_surface_evolver_from_a_football(tmp_path):
+    """Evolver alone, from a prolate mesh (a UV sphere stretched 3:1, like the spring model's
+    football): the area minimum at its volume is the sphere of that volume (area checked)."""
+    if not evolver.available():
+        pytest.skip("Surface Evolver (`evolver`) is not installed")
+    v, f = meshes.normalised(*meshes.uv_sphere(16, 16), 1.0)
+    v = v * np.array([0.6, 0.6, 1.8])
+    found = evolver.minimise(v, f)
+    assert found is not None
+    shape = trimesh.Trimesh(found, f, process=False)
+    volume = meshes.signed_volume(v, f)
+    assert shape.volume == pytest.approx(volume, rel=1e-6)
+    sphere_area = (36 * np.pi * volume**2) ** (1 / 3)
+    assert shape.area == pytest.approx(sphere_area, rel=0.01)  # the fixed mesh is 0.4% above the sphere
+    s = np.trace(shape.moment_inertia) / 2 * np.eye(3) - shape.moment_inertia
+    eig = np.linalg.eigvalsh(s)
+    assert np.sqrt(eig[-1] / eig[0]) <= 1.01
 
 
 def test_evolver_datafile_and_missing_command(monkeypatch):
@@ -197,10 +246,47 @@ def test_report_renders_without_evolver(tmp_path, monkeypatch):
     data = json.loads((tmp_path / "report.json").read_text())
     (m,) = data["members"]
     assert not data["evolver"]["available"] and m["evolver"]["status"] == "not installed"
+    assert "evolver" not in m["images"]
     assert [row["label"] for row in m["table"]] == [0, 3, 6]
     rows = [r for r in parse(html_path).tables["metrics"] if r[0] != "mesh"]
     assert rows[-1] == ["icosphere", "Surface Evolver"] + [report.NOT_INSTALLED] * len(report.TABLE)
     assert report.NOT_INSTALLED in (tmp_path / "report.md").read_text()
+
+
+def test_a_non_empty_folder_is_refused_without_overwrite(tmp_path, monkeypatch):
+    monkeypatch.setattr(evolver, "available", lambda: False)
+    (tmp_path / "notes.txt").write_text("mine")
+    with pytest.raises(BadInput, match="not empty.*--overwrite"):
+        report.make_report(["icosphere"], tmp_path, overrides=["run.steps=2"], progress=False)
+    assert not (tmp_path / "report.html").exists()
+    report.make_report(["icosphere"], tmp_path, overrides=["run.steps=2"], progress=False, overwrite=True)
+    assert (tmp_path / "report.html").is_file() and (tmp_path / "notes.txt").read_text() == "mine"
+
+
+def test_one_camera_frames_every_member(default_report):
+    html_path, data = default_report
+    cams = {(m["camera"]["distance"], m["camera"]["fov"]) for m in data["members"]}
+    assert len(cams) == 1 and data["camera"]["mode"] == "shared"
+    for m in data["members"]:  # the largest shape (the football) fits: no droplet pixel on the border
+        final = iio.imread(html_path.parent / m["images"]["final"])[..., :3].astype(int)
+        background = final[0, 0]
+        lit = np.abs(final - background).max(axis=-1) > 30
+        assert lit.any() and not (lit[0].any() or lit[-1].any() or lit[:, 0].any() or lit[:, -1].any())
+    # same camera: the icosphere and the paper's octasphere (both radius 1) look the same size
+    def width(name):
+        image = iio.imread(html_path.parent / by_name(data)[name]["images"]["first"])[..., :3].astype(int)
+        lit = np.abs(image - image[0, 0]).max(axis=-1) > 30
+        return lit.any(axis=0).sum()
+    assert abs(width("paper") - width("icosphere")) <= 3
+
+
+def test_steps_run_and_the_presets_own_steps_are_not_confused(default_report):
+    html_path, data = default_report
+    paper = by_name(data)["paper"]
+    assert paper["steps"] == STEPS and paper["preset_steps"] == 100
+    text = html_path.read_text(encoding="utf-8")
+    assert f"{STEPS} steps here (the preset alone runs 100)" in text
+    assert "100 steps" not in paper["description"]
 
 
 def write(tmp_path, text, name="r.toml"):
@@ -267,6 +353,9 @@ window.addEventListener("load", function () {
 
 def test_a_real_browser_shows_the_report(default_report, tmp_path):
     html_path, data = default_report
+    alone = tmp_path / "alone"  # report.html copied on its own: it must still show everything
+    alone.mkdir()
+    html_path = Path(shutil.copy(html_path, alone / "report.html"))
     shot = tmp_path / "page.png"
     done = chromium([f"--screenshot={shot}", "--window-size=1200,2400", html_path.resolve().as_uri()], tmp_path)
     assert done.returncode == 0, done.stderr[-2000:]
@@ -289,7 +378,8 @@ def test_a_real_browser_shows_the_report(default_report, tmp_path):
     page = parse_text(done.stdout)
     assert page.probe is not None, done.stdout[-2000:]
     result = json.loads(page.probe)
-    assert result["broken"] == [] and result["images"] == len(report.PLOTS) + 3 * len(data["members"])
+    assert result["broken"] == []
+    assert result["images"] == len(report.PLOTS) + images_per_member() * len(data["members"])
     assert result["rows"] == sum(len(m["table"]) + 1 for m in data["members"])
 
 

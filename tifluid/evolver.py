@@ -3,9 +3,13 @@
 `minimise(vertices, faces)` writes the mesh as an Evolver datafile (vertices, edges, faces as
 oriented edge loops, one body held at the mesh's own volume), lets Evolver minimise the surface
 area (true surface tension) with conjugate gradient for a bounded number of `g` iterations,
-and reads the vertices back. The topology stays fixed: no refinement, equiangulation (`u`) or
-vertex averaging (`V`), so the result is the surface-tension minimum *of this mesh*, directly
-comparable with what the spring model makes of it.
+and reads the vertices back. The topology stays fixed: no refinement or equiangulation (`u`),
+so the result is the surface-tension minimum *of this mesh*, directly comparable with what the
+spring model makes of it. Every ROUND iterations Evolver averages the vertices (`V`: each moves
+tangentially toward its neighbours' centroid, volume kept): on a stretched start (the spring
+model's football) plain gradient descent stalls on badly shaped triangles at pole ratio 1.15;
+with averaging it reaches the round minimum (1.001). Averaging moves vertices along the surface
+only, so the minimum it helps to reach is the same.
 
 Evolver runs non-interactively (`evolver -x -i -f commands datafile`, stdin from /dev/null,
 in a temporary folder, under a timeout); everything it prints is kept off stdout. When the
@@ -59,10 +63,15 @@ def datafile(vertices, faces) -> str:
     return "\n".join(lines)
 
 
+ROUND = 20  # gradient iterations between vertex averagings
+
+
 def commands(iterations: int, out_name: str = "vertices.txt") -> str:
-    """Conjugate gradient on, `iterations` gradient steps, every vertex printed to `out_name`, quit."""
+    """Conjugate gradient on; `iterations` gradient steps, averaging the vertices every ROUND
+    (then ROUND more to settle); every vertex printed to `out_name`; quit."""
     dump = 'foreach vertex vv do printf "%d %.17g %.17g %.17g\\n", vv.id, vv.x, vv.y, vv.z'
-    return f"U\ng {int(iterations)}\n{{ {dump} }} >>> \"{out_name}\"\nquit 0\n"
+    rounds = max(1, int(iterations) // ROUND)
+    return f"U\n{{ g {ROUND}; V }} {rounds}\ng {ROUND}\n{{ {dump} }} >>> \"{out_name}\"\nquit 0\n"
 
 
 def minimise(vertices, faces, iterations: int = ITERATIONS, timeout: float = TIMEOUT_S):

@@ -1,8 +1,15 @@
 """`tifluid report`: run several presets in one process and compare their shapes.
 
-Writes, into one folder: `report.html` (self-contained: inline CSS, images beside it, no
-external URLs), `report.md`, `report.json` (every number the report shows, plus the per-step
-series behind the plots), PNG plots and renders, and per member `metrics.csv` and `final.ply`.
+Writes, into one folder: `report.html` (self-contained: inline CSS and every image embedded,
+so the file alone is the report), `report.md` (images beside it), `report.json` (every number
+the report shows, plus the per-step series behind the plots), PNG plots and renders, and per
+member `metrics.csv` and `final.ply`. A folder that is not empty is refused unless `overwrite`.
+
+Surface Evolver, when installed, starts from each member's *final* shape (the spring model's
+result) and minimises its area at that volume: where it rounds a deformed shape again, the
+deformation belongs to the spring model, not to surface tension. Every render of every member
+shares one camera distance and field of view (framed on the largest shape shown), so sizes
+compare across members; `report.camera = "each"` frames each member on its own.
 
 The inputs are presets or *report presets*. A report preset lists its members and settings
 shared by all of them::
@@ -12,17 +19,17 @@ shared by all of them::
     members = ["paper.toml", "football.toml"]   # relative to this file, or shipped names
     checkpoints = [0, 100]                       # table rows: these steps and the final one
     evolver_iterations = 500                     # Surface Evolver `g` steps (when installed)
+    camera = "shared"                            # or "each": one framing per member
     [shared.run]                                 # applied to every member
     steps = 500
 
 `--set section.key=value` overrides apply to every member after [shared]; `--set
 report.checkpoints=[0,50]` changes the report's own settings. Verdicts ("stays round",
 "becomes prolate along the pole axis") are computed from the numbers with the study's
-thresholds (ROUND_AXIS, ROUND_SPHERICITY, PROLATE, OBLATE).
+thresholds (ROUND_AXIS, ROUND_SPHERICITY, BUMPY, PROLATE, OBLATE).
 """
 from __future__ import annotations
 
-import html
 import math
 import re
 import sys
@@ -33,10 +40,12 @@ import numpy as np
 
 from . import __version__, evolver, fileio, metrics, presets, runner
 from .errors import BadInput, Diverged
+from .report_pages import (PLOTS, TABLE, contact_sheet, fmt, metric_rows, plot, png_bytes,  # noqa: F401
+                           summary_rows, to_html, to_markdown)
 
 DEFAULT_PRESET = "compare-topology"
 DEFAULT_CHECKPOINTS = [0, 100]
-REPORT_KEYS = ("members", "checkpoints", "evolver_iterations")
+REPORT_KEYS = ("members", "checkpoints", "evolver_iterations", "camera")
 TOP_KEYS = ("name", "description", "report", "shared")
 
 # Thresholds from ../shared/notes/fr-droplet-study.md ("Test thresholds").
@@ -44,25 +53,12 @@ ROUND_AXIS = 1.03        # round: axis ratio at most this ...
 ROUND_SPHERICITY = 0.97  # ... and sphericity at least this
 PROLATE = 1.1            # pole ratio at least this: stretched along the pole (z) axis
 OBLATE = 0.9             # pole ratio at most this: flattened at the poles
-BUMPY = 0.03             # a round shape whose vertex radii vary more than this is called out (the octasphere: 0.055)
+BUMPY = 0.03             # round axes but vertex radii varying more than this: tipped (the octasphere: 0.055)
 
-TABLE = (("pole_ratio", "pole ratio"), ("axis_ratio", "axis ratio"), ("sphericity", "sphericity"),
-         ("radius_deviation", "radius dev."), ("edge_cv", "edge-length CV"), ("volume_ratio", "V/V0"))
-PLOTS = (("pole_ratio", "pole ratio", "linear"), ("sphericity", "sphericity", "linear"),
-         ("edge_cv", "edge-length variation (CV)", "linear"), ("max_displacement", "largest displacement", "log"))
 IMAGE_SIZE = 280  # square renders; the contact sheet tiles them
 SHEET_FRAMES = 8
-SHEET_COLUMNS = 4
 NOT_INSTALLED = "Surface Evolver not installed"
-
-
-def fmt(value) -> str:
-    """How every number appears in the HTML and Markdown tables (None: not a finite number)."""
-    if value is None:
-        return "—"
-    if isinstance(value, bool) or isinstance(value, int):
-        return str(value)
-    return f"{value:.4f}"
+CAMERAS = ("shared", "each")
 
 
 # ------------------------------------------------------------------------------------------
@@ -75,6 +71,7 @@ class Settings:
     description: str = ""
     checkpoints: list = field(default_factory=lambda: list(DEFAULT_CHECKPOINTS))
     evolver_iterations: int = evolver.ITERATIONS
+    camera: str = "shared"
     sources: list = field(default_factory=list)
 
 
@@ -83,6 +80,7 @@ class Member:
     name: str  # unique within the report; also its folder
     path: Path
     preset: presets.Preset
+    preset_steps: int | None = None  # run.steps of the preset file alone, before [shared] and --set
 
 
 def _report_settings(settings: Settings, table: dict, where: str) -> list:
@@ -106,6 +104,10 @@ def _report_settings(settings: Settings, table: dict, where: str) -> list:
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
             raise BadInput(f"{where} evolver_iterations: expected an integer in [1, 100000], got {n!r}")
         settings.evolver_iterations = n
+    if "camera" in table:
+        if table["camera"] not in CAMERAS:
+            raise BadInput(f"{where} camera: expected one of {', '.join(map(repr, CAMERAS))}, got {table['camera']!r}")
+        settings.camera = table["camera"]
     return members
 
 
@@ -169,6 +171,8 @@ def load(preset_paths, overrides=()) -> tuple[Settings, list[Member]]:
         data = presets.read_toml(path)
         if "report" in data:
             raise BadInput(f"{where}: is a report preset ({path}); expected an ordinary preset")
+        own = data.get("run", {})
+        own_steps = own.get("steps", presets.Run.steps) if isinstance(own, dict) else None
         data = presets.merge(presets.merge(data, shared), given)
         preset = presets.from_dict(data, source=str(path), base_dir=path.parent)
         name = base = re.sub(r"[^A-Za-z0-9_.-]+", "-", preset.name).strip(".-") or "member"
@@ -176,7 +180,7 @@ def load(preset_paths, overrides=()) -> tuple[Settings, list[Member]]:
         while name in used or name in ("plots",):
             name, k = f"{base}-{k}", k + 1
         used.add(name)
-        members.append(Member(name, path, preset))
+        members.append(Member(name, path, preset, own_steps if isinstance(own_steps, int) else None))
     return settings, members
 
 
@@ -190,10 +194,15 @@ def _clean(row: dict) -> dict:
 
 
 def shape_kind(m: dict) -> str:
-    """round | prolate | oblate | uneven, by the study's thresholds."""
+    """round | tipped | prolate | oblate | uneven, by the study's thresholds.
+
+    Round needs all three: the solid's axis ratio, the sphericity and the radius deviation. A
+    shape round by its axes whose vertex radii still vary (the octasphere's six degree-4 tips)
+    is "tipped", never "round"."""
     ax, sph, pole = m.get("axis_ratio"), m.get("sphericity"), m.get("pole_ratio")
+    bumps = m.get("radius_deviation")
     if ax is not None and sph is not None and ax <= ROUND_AXIS and sph >= ROUND_SPHERICITY:
-        return "round"
+        return "round" if bumps is not None and bumps <= BUMPY else "tipped"
     if pole is not None and pole >= PROLATE:
         return "prolate"
     if pole is not None and pole <= OBLATE:
@@ -210,11 +219,10 @@ def verdict(final: dict, start: dict | None = None) -> dict:
     kind = shape_kind(final)
     verb = "stays" if start is not None and shape_kind(start) == kind else "becomes"
     pole, ax, sph = _ratio(final["pole_ratio"]), _ratio(final["axis_ratio"]), fmt(final["sphericity"])
-    bumps = final.get("radius_deviation") or 0.0
-    round_text = (f"{verb} round: sphericity {sph}, axis ratio {ax}" if bumps <= BUMPY else
-                  f"{verb} round overall (sphericity {sph}, axis ratio {ax}) but bulges at its low-degree "
-                  f"vertices: radius deviation {bumps:.3f}")
-    text = {"round": round_text,
+    bumps = _ratio(final.get("radius_deviation"))
+    text = {"round": f"{verb} round: sphericity {sph}, axis ratio {ax}, radius deviation {bumps}",
+            "tipped": f"{verb} a rounded polyhedron, tipped at its low-degree vertices: radius deviation {bumps} "
+                      f"(solid axis ratio {ax}, sphericity {sph})",
             "prolate": f"{verb} prolate along the pole axis: pole ratio {pole}",
             "oblate": f"{verb} oblate, flattened at the poles: pole ratio {pole}",
             "uneven": f"{verb} uneven: axis ratio {ax}, pole ratio {pole}, sphericity {sph}"}[kind]
@@ -260,218 +268,51 @@ def sheet_steps(final_step: int) -> list:
 # Images
 # ------------------------------------------------------------------------------------------
 
-def render_member(member: Member, faces, snapshots: dict, steps: list) -> dict:
-    """{step: image} for `steps`, all from one camera framing every snapshot (a football fits)."""
+def cameras(members: list, shapes: list, shared: bool) -> list:
+    """One camera per member, framing its `shapes` (a list of vertex arrays each); shared: the
+    same field of view (the first member's) and the distance that fits the largest of them all."""
     from . import render
 
-    r = member.preset.render
-    everything = np.vstack([snapshots[s] for s in sorted(snapshots)])
-    camera = render.Camera.framing(everything, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov)
+    fov = members[0].preset.render.fov if shared else None
+    out = []
+    for member, vs in zip(members, shapes):
+        r = member.preset.render
+        out.append(render.Camera.framing(np.vstack(vs), azimuth=r.azimuth, elevation=r.elevation, fov=fov or r.fov))
+    if shared:
+        distance = max(c.distance for c in out)
+        for c in out:
+            c.distance = distance
+    return out
+
+
+def render_member(member: Member, faces, shapes: dict, camera) -> dict:
+    """{key: image} for every shape (vertex array) in `shapes`, through one camera, wireframe on."""
+    from . import render
+
     style = runner.render_style(member.preset) | {"wireframe": True}
     with render.Renderer(IMAGE_SIZE, IMAGE_SIZE, ssaa=2) as renderer:
-        return {s: renderer.render(snapshots[s], faces, camera, **style) for s in steps}
-
-
-def contact_sheet(images: list, columns: int = SHEET_COLUMNS, gap: int = 4) -> np.ndarray:
-    """Tiles (H, W, 3) images row by row on white, `gap` pixels apart."""
-    h, w = images[0].shape[:2]
-    columns = min(columns, len(images))
-    rows = -(-len(images) // columns)
-    sheet = np.full((rows * h + (rows - 1) * gap, columns * w + (columns - 1) * gap, 3), 255, np.uint8)
-    for k, image in enumerate(images):
-        y, x = divmod(k, columns)
-        sheet[y * (h + gap):y * (h + gap) + h, x * (w + gap):x * (w + gap) + w] = image
-    return sheet
-
-
-def plot(members: list, key: str, label: str, scale: str) -> np.ndarray:
-    """One metric over steps for every member, as an RGB image (matplotlib, Agg)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(5.4, 3.4), dpi=100)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_subplot()
-    for m in members:
-        steps, values = m["series"]["step"], m["series"][key]
-        pts = [(s, v) for s, v in zip(steps, values) if v is not None and (scale != "log" or v > 0)]
-        if pts:
-            ax.plot(*zip(*pts), label=m["name"], linewidth=1.6)
-    ax.set_yscale(scale)
-    ax.set_xlabel("step")
-    ax.set_title(label)
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(fontsize=8)
-    fig.tight_layout()
-    canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
-
-
-# ------------------------------------------------------------------------------------------
-# Documents
-# ------------------------------------------------------------------------------------------
-
-def metric_rows(member: dict) -> list:
-    """The metrics table's rows for one member as cell texts: its steps, then Surface Evolver."""
-    rows = [[member["name"], str(r["label"])] + [fmt(r[k]) for k, _ in TABLE] for r in member["table"]]
-    e = member["evolver"]
-    if e["table"] is not None:
-        rows.append([member["name"], "Surface Evolver"] + [fmt(e["table"][k]) for k, _ in TABLE])
-    else:
-        rows.append([member["name"], "Surface Evolver", e["text"]])
-    return rows
-
-
-def summary_rows(report: dict) -> list:
-    return [[m["name"], str(m["vertices"]), str(m["steps"]), m["verdict"]["text"], m["evolver"]["text"]]
-            for m in report["members"]]
-
-
-SUMMARY_HEAD = ("mesh", "vertices", "steps", "spring model (final)", "Surface Evolver (true surface tension)")
-METRIC_HEAD = ("mesh", "step") + tuple(label for _, label in TABLE)
-
-CSS = """
-body { font: 15px/1.45 system-ui, sans-serif; color: #1b1f24; background: #fff; margin: 0; }
-main { max-width: 1160px; margin: 0 auto; padding: 20px 28px 40px; }
-h1 { font-size: 26px; margin: 8px 0 4px; } h2 { font-size: 20px; margin: 28px 0 8px; border-bottom: 1px solid #d0d7de; }
-h3 { font-size: 17px; margin: 18px 0 4px; } p.meta { color: #57606a; margin: 2px 0; }
-table { border-collapse: collapse; margin: 8px 0 12px; }
-th, td { border: 1px solid #d0d7de; padding: 4px 9px; text-align: left; vertical-align: top; }
-th { background: #f3f5f7; }
-td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-monospace, monospace; }
-tr.evolver td { background: #f6fbf3; } tr.first td { border-top: 2px solid #8c959f; }
-.round { color: #1a7f37; } .prolate, .oblate { color: #b35900; } .uneven { color: #8250df; }
-.plots { display: grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap: 10px; }
-.plots img, .sheet img { width: 100%; height: auto; border: 1px solid #d0d7de; }
-.member { display: flex; gap: 18px; flex-wrap: wrap; align-items: flex-start; }
-.pair { display: flex; gap: 8px; } figure { margin: 0; } figcaption { color: #57606a; font-size: 13px; }
-.pair img { width: 250px; height: 250px; border: 1px solid #d0d7de; } .sheet { width: 560px; max-width: 100%; }
-"""
-
-
-def _cells(cells, head=False, cls_for=None) -> str:
-    out = []
-    for k, text in enumerate(cells):
-        if head:
-            out.append(f"<th>{html.escape(text)}</th>")
-            continue
-        cls = cls_for(k, text) if cls_for else ""
-        out.append(f"<td{cls}>{html.escape(text)}</td>")
-    return "".join(out)
-
-
-def to_html(report: dict) -> str:
-    e = html.escape
-    parts = [f"<h1>{e(report['name'])}</h1>"]
-    if report["description"]:
-        parts.append(f"<p>{e(report['description'])}</p>")
-    parts.append(f"<p class=\"meta\">tifluid {e(report['version'])} · presets: {e(', '.join(report['sources']))}"
-                 + (f" · overrides: {e(' '.join(report['overrides']))}" if report["overrides"] else "") + "</p>")
-    parts.append(f"<p class=\"meta\">Verdicts: round = axis ratio ≤ {ROUND_AXIS} and sphericity ≥ {ROUND_SPHERICITY}; "
-                 f"prolate = pole ratio ≥ {PROLATE}; oblate = pole ratio ≤ {OBLATE}; otherwise uneven. "
-                 f"{e(report['evolver']['about'])}</p>")
-
-    parts.append(f"<h2>Summary</h2><p><b>{e(report['finding'])}</b></p>")
-    parts.append("<table id=\"summary\"><thead><tr>" + _cells(SUMMARY_HEAD, head=True) + "</tr></thead><tbody>")
-    for m, cells in zip(report["members"], summary_rows(report)):
-        kinds = {3: m["verdict"]["kind"], 4: m["evolver"]["kind"]}
-        parts.append("<tr>" + _cells(cells, cls_for=lambda k, t: (
-            f' class="{kinds[k]}"' if kinds.get(k) else (' class="num"' if k in (1, 2) else ""))) + "</tr>")
-    parts.append("</tbody></table>")
-
-    parts.append("<h2>Shape metrics</h2><table id=\"metrics\"><thead><tr>" + _cells(METRIC_HEAD, head=True)
-                 + "</tr></thead><tbody>")
-    for m in report["members"]:
-        for k, cells in enumerate(metric_rows(m)):
-            cls = "evolver" if cells[1] == "Surface Evolver" else ("first" if k == 0 else "")
-            attr = f' class="{cls}"' if cls else ""
-            if len(cells) == 3:  # Surface Evolver not run: one note across the metric columns
-                parts.append(f"<tr{attr}>{_cells(cells[:2])}<td colspan=\"{len(TABLE)}\">{e(cells[2])}</td></tr>")
-            else:
-                parts.append(f"<tr{attr}>" + _cells(cells, cls_for=lambda i, t: ' class="num"' if i >= 2 else "")
-                             + "</tr>")
-    parts.append("</tbody></table>")
-
-    parts.append("<h2>Over the run</h2><div class=\"plots\">")
-    for key, label, _ in PLOTS:
-        parts.append(f"<img src=\"{e(report['plots'][key])}\" alt=\"{e(label)} over steps\">")
-    parts.append("</div>")
-
-    for m in report["members"]:
-        img = m["images"]
-        parts.append(f"<h2 id=\"{e(m['name'])}\">{e(m['name'])}</h2>")
-        parts.append(f"<p><b class=\"{m['verdict']['kind']}\">{e(m['verdict']['text'])}</b>"
-                     + (f" — {e(m['message'])}" if m["message"] else "") + "</p>")
-        parts.append(f"<p class=\"meta\">{e(m['description'])} ({m['vertices']} vertices, {m['faces']} faces, "
-                     f"{m['steps']} steps; preset {e(m['preset'])})</p>")
-        parts.append("<div class=\"member\"><div class=\"pair\">"
-                     f"<figure><img src=\"{e(img['first'])}\" alt=\"{e(m['name'])} at step 0\">"
-                     "<figcaption>step 0</figcaption></figure>"
-                     f"<figure><img src=\"{e(img['final'])}\" alt=\"{e(m['name'])} at step {m['steps']}\">"
-                     f"<figcaption>step {m['steps']} (final)</figcaption></figure></div>")
-        steps = ", ".join(map(str, img["sheet_steps"]))
-        parts.append(f"<figure class=\"sheet\"><img src=\"{e(img['sheet'])}\" alt=\"{e(m['name'])} at steps "
-                     f"{steps}\"><figcaption>through the run: steps {steps} (left to right, top to bottom); "
-                     "one camera for every frame of this mesh</figcaption></figure></div>")
-    body = "\n".join(parts)
-    return (f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
-            f"<title>{e(report['name'])} — tifluid report</title>\n<style>{CSS}</style>\n</head>\n"
-            f"<body><main>\n{body}\n</main></body>\n</html>\n")
-
-
-def _md_table(head, rows) -> str:
-    def cell(t):
-        return str(t).replace("|", "\\|")
-
-    lines = ["| " + " | ".join(map(cell, head)) + " |", "|" + "---|" * len(head)]
-    for r in rows:
-        r = list(r) + [""] * (len(head) - len(r))
-        lines.append("| " + " | ".join(map(cell, r)) + " |")
-    return "\n".join(lines)
-
-
-def to_markdown(report: dict) -> str:
-    out = [f"# {report['name']}", ""]
-    if report["description"]:
-        out += [report["description"], ""]
-    out += [f"tifluid {report['version']}; presets: {', '.join(report['sources'])}"
-            + (f"; overrides: {' '.join(report['overrides'])}" if report["overrides"] else ""), "",
-            f"Verdicts: round = axis ratio ≤ {ROUND_AXIS} and sphericity ≥ {ROUND_SPHERICITY}; prolate = pole "
-            f"ratio ≥ {PROLATE}; oblate = pole ratio ≤ {OBLATE}; otherwise uneven. {report['evolver']['about']}", "",
-            "## Summary", "", f"**{report['finding']}**", "", _md_table(SUMMARY_HEAD, summary_rows(report)), "",
-            "## Shape metrics", "", _md_table(METRIC_HEAD, [r for m in report["members"] for r in metric_rows(m)]),
-            "", "## Over the run", ""]
-    out += [f"![{label}]({report['plots'][key]})" for key, label, _ in PLOTS]
-    for m in report["members"]:
-        img = m["images"]
-        out += ["", f"## {m['name']}", "", f"**{m['verdict']['text']}**"
-                + (f" — {m['message']}" if m["message"] else ""), "",
-                f"{m['description']} ({m['vertices']} vertices, {m['steps']} steps)", "",
-                f"![step 0]({img['first']}) ![step {m['steps']}]({img['final']})", "",
-                f"Steps {', '.join(map(str, img['sheet_steps']))}:", "", f"![contact sheet]({img['sheet']})"]
-    return "\n".join(out) + "\n"
+        return {k: renderer.render(v, faces, camera, **style) for k, v in shapes.items()}
 
 
 # ------------------------------------------------------------------------------------------
 # The report
 # ------------------------------------------------------------------------------------------
 
-def _evolver_entry(vertices, faces, start: dict, volume0: float, iterations: int, use: bool) -> dict:
-    if not use:
-        return {"status": "not installed", "text": NOT_INSTALLED, "kind": None, "metrics": None, "table": None}
-    found = evolver.minimise(vertices, faces, iterations=iterations)
-    if found is None:
-        return {"status": "failed", "text": "Surface Evolver did not finish (error or timeout)", "kind": None, "metrics": None,
-                "table": None}
+def _evolver_entry(found, faces, final: dict, volume0: float, status: str) -> dict:
+    """Surface Evolver's result `found` (vertices, or None) from the spring model's final shape."""
+    if status != "ok":
+        text = {"not installed": NOT_INSTALLED, "failed": "Surface Evolver did not finish (error or timeout)",
+                "skipped": "not run: the spring model diverged"}[status]
+        return {"status": status, "text": text, "kind": None, "metrics": None, "table": None}
     m = _clean(metrics.shape_metrics(found, faces))
-    v = verdict(m, start)
+    v = verdict(m, final)
     return {"status": "ok", "text": v["text"], "kind": v["kind"], "metrics": m,
             "table": table_row(m, volume0, "Surface Evolver")}
 
 
 def finding(members: list, evolver_used: bool) -> str:
-    """One sentence from the verdicts: which meshes the spring model deforms, and whether Evolver does."""
+    """One sentence from the verdicts: which meshes the spring model deforms, and whether Evolver,
+    started from those deformed shapes, rounds them again."""
     n = len(members)
     bent = [m for m in members if m["verdict"]["kind"] != "round"]
     text = f"Spring model: {n - len(bent)} of {n} meshes round"
@@ -481,57 +322,81 @@ def finding(members: list, evolver_used: bool) -> str:
     if evolver_used:
         ok = [m for m in members if m["evolver"]["kind"] is not None]
         rounds = [m for m in ok if m["evolver"]["kind"] == "round"]
-        text += f" Surface Evolver: {len(rounds)} of {len(ok)} round."
-        if bent and all(m["evolver"]["kind"] == "round" for m in bent):
-            text += " The deformation comes from the spring model, not from surface tension."
+        text += f" Surface Evolver, from each final shape: {len(rounds)} of {len(ok)} round."
+        rounded = [m["name"] for m in bent if m["evolver"]["kind"] == "round"]
+        if rounded:
+            text += (f" Evolver rounds {', '.join(rounded)} again: the deformation is the spring model's, "
+                     "not surface tension's.")
     return text
 
 
-def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True) -> Path:
-    """Run every member, write report.html/.md/.json and the images into `out`; returns report.html."""
-    from . import frames, runner
-
-    settings, members = load(preset_paths, overrides)
-    out = Path(out)
+def _prepare(out: Path, overwrite: bool) -> None:
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: exists and is not a folder; expected an output folder")
+    if out.is_dir() and any(out.iterdir()) and not overwrite:
+        raise BadInput(f"{out}: not empty (an earlier report?); pass --overwrite to replace it, or choose "
+                       "another --out")
+
+
+def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True, overwrite=False) -> Path:
+    """Run every member, write report.html/.md/.json and the images into `out`; returns report.html.
+    `progress` False: nothing on stderr."""
+    settings, members = load(preset_paths, overrides)
+    out = Path(out)
+    _prepare(out, overwrite)
+    say = (lambda text: print(f"report: {text}", file=sys.stderr)) if progress else (lambda text: None)
     use_evolver = evolver.available()
-    entries = []
+    runs = []
     for member in members:
         p = member.preset
-        print(f"report: {member.name}: {p.run.steps} steps ({member.path})", file=sys.stderr)
+        say(f"{member.name}: {p.run.steps} steps ({member.path})")
         keep = set(settings.checkpoints) | set(sheet_steps(p.run.steps))
         rows, snapshots, faces, status, message = simulate(member, keep, progress)
         final = rows[-1]["step"]
-        folder = out / member.name
+        found, e_status = None, "not installed"
+        if use_evolver and status == "done":
+            say(f"{member.name}: Surface Evolver from the final shape, {settings.evolver_iterations} iterations")
+            found = evolver.minimise(snapshots[final], faces, iterations=settings.evolver_iterations)
+            e_status = "ok" if found is not None else "failed"
+        elif use_evolver:
+            e_status = "skipped"
+        runs.append((rows, snapshots, faces, status, message, found, e_status))
+
+    shown = [sorted({s for s in sheet_steps(m.preset.run.steps) if s <= r[0][-1]["step"]} | {r[0][-1]["step"]})
+             for m, r in zip(members, runs)]
+    shapes = [[r[1][s] for s in steps] + ([r[5]] if r[5] is not None else []) for r, steps in zip(runs, shown)]
+    views = cameras(members, shapes, shared=settings.camera == "shared")
+    pngs, entries = {}, []
+    for member, (rows, snapshots, faces, status, message, found, e_status), steps, camera in zip(
+            members, runs, shown, views):
+        p, final, folder = member.preset, rows[-1]["step"], out / member.name
         fileio.write_text(folder / "metrics.csv", runner.metrics_csv(rows))
         fileio.write_bytes(folder / "final.ply", runner.ply_bytes(snapshots[final], faces))
-
-        shown = sorted({s for s in sheet_steps(p.run.steps) if s <= final} | {final})  # kept by simulate
-        images = render_member(member, faces, snapshots, sorted(set(shown) | {0, final}))
-        frames.write_png(folder / "first.png", images[0])
-        frames.write_png(folder / "final.png", images[final])
-        frames.write_png(folder / "sheet.png", contact_sheet([images[s] for s in shown]))
+        images = render_member(member, faces, {s: snapshots[s] for s in set(steps) | {0}}
+                               | ({"evolver": found} if found is not None else {}), camera)
+        paths = {"first": f"{member.name}/first.png", "final": f"{member.name}/final.png",
+                 "sheet": f"{member.name}/sheet.png"}
+        pngs[paths["first"]], pngs[paths["final"]] = png_bytes(images[0]), png_bytes(images[final])
+        pngs[paths["sheet"]] = png_bytes(contact_sheet([images[s] for s in steps]))
+        if found is not None:
+            paths["evolver"] = f"{member.name}/evolver.png"
+            pngs[paths["evolver"]] = png_bytes(images["evolver"])
 
         clean = [_clean(r) for r in rows]
         volume0 = rows[0]["volume"]
         table = [table_row(clean[s], volume0, s) for s in settings.checkpoints if s < final] + [
             table_row(clean[final], volume0, final)]
-        start = clean[0]
-        v = verdict(clean[final], start)
+        v = verdict(clean[final], clean[0])
         if status == "diverged":
             v["text"] = f"diverged at step {final + 1}; before that it {v['text']}"
-        if use_evolver:
-            print(f"report: {member.name}: Surface Evolver, {settings.evolver_iterations} iterations",
-                  file=sys.stderr)
         entries.append({
             "name": member.name, "preset": str(member.path), "description": p.description,
             "vertices": len(snapshots[0]), "faces": len(faces), "steps": final, "requested_steps": p.run.steps,
+            "preset_steps": member.preset_steps,
             "status": status, "message": message, "verdict": v, "table": table,
-            "evolver": _evolver_entry(snapshots[0], faces, start, volume0, settings.evolver_iterations,
-                                      use_evolver),
-            "images": {"first": f"{member.name}/first.png", "final": f"{member.name}/final.png",
-                       "sheet": f"{member.name}/sheet.png", "sheet_steps": shown},
+            "evolver": _evolver_entry(found, faces, clean[final], volume0, e_status),
+            "images": paths | {"sheet_steps": steps},
+            "camera": {"distance": camera.distance, "fov": camera.fov},
             "files": {"metrics": f"{member.name}/metrics.csv", "final_mesh": f"{member.name}/final.ply"},
             "series": {k: [r[k] for r in clean] for k in ("step", *metrics.FIELDS)},
         })
@@ -540,22 +405,29 @@ def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True)
         "name": settings.name, "description": settings.description, "version": __version__,
         "sources": settings.sources, "overrides": list(overrides), "checkpoints": settings.checkpoints,
         "thresholds": {"round_axis_ratio_max": ROUND_AXIS, "round_sphericity_min": ROUND_SPHERICITY,
-                       "prolate_pole_ratio_min": PROLATE, "oblate_pole_ratio_max": OBLATE},
+                       "round_radius_deviation_max": BUMPY, "prolate_pole_ratio_min": PROLATE,
+                       "oblate_pole_ratio_max": OBLATE},
         "evolver": {"available": use_evolver, "iterations": settings.evolver_iterations,
-                    "about": ("Surface Evolver: the area minimum of each starting mesh at its own volume "
-                              f"(same vertices and faces, topology fixed, conjugate gradient, "
-                              f"{settings.evolver_iterations} iterations)." if use_evolver else
+                    "about": ("Surface Evolver: the area minimum at fixed volume, started from each member's final "
+                              "shape (same vertices and faces, topology fixed, conjugate gradient with vertex "
+                              f"averaging, {settings.evolver_iterations} iterations)." if use_evolver else
                               NOT_INSTALLED + ": no true surface-tension reference.")},
+        "camera": {"mode": settings.camera,
+                   "about": ("Every image shares one camera distance and field of view, framed on the largest "
+                             "shape shown, so sizes compare." if settings.camera == "shared" else
+                             "Each member is framed on its own shapes.")},
         "plots": {key: f"plots/{key}.png" for key, _, _ in PLOTS},
         "finding": finding(entries, use_evolver),
         "members": entries,
     }
     for key, label, scale in PLOTS:
-        frames.write_png(out / report["plots"][key], plot(entries, key, label, scale))
+        pngs[report["plots"][key]] = png_bytes(plot(entries, key, label, scale))
+    for path, png in pngs.items():
+        fileio.write_bytes(out / path, png)
     fileio.write_json(out / "report.json", report)
     fileio.write_text(out / "report.md", to_markdown(report))
-    fileio.write_text(out / "report.html", to_html(report))
-    print(f"report: wrote {out / 'report.html'}", file=sys.stderr)
+    fileio.write_text(out / "report.html", to_html(report, pngs))
+    say(f"wrote {out / 'report.html'}")
     return out / "report.html"
 
 
