@@ -20,8 +20,15 @@ def run_cli(capsys, *args):
     return code, captured.out, captured.err
 
 
-def test_the_corpus_is_large():
-    assert len(BAD_PRESETS) >= 20
+def test_every_corpus_preset_checks_something_different(tmp_path, capsys):
+    """Each bad preset is rejected for its own reason: no two give the same message (with file
+    names taken out), so a check that broke into a generic error would show here."""
+    messages = {}
+    for path in BAD_PRESETS:
+        code, _, stderr = run_cli(capsys, "run", str(path), "--out", str(tmp_path / path.stem), "--quiet")
+        assert code == 2, path.name
+        messages[path.name] = re.sub(r"\S*(bad_inputs|/tmp)\S*", "<file>", stderr)
+    assert len(set(messages.values())) == len(messages), messages
 
 
 @pytest.mark.parametrize("path", BAD_PRESETS, ids=lambda p: p.stem)
@@ -63,9 +70,24 @@ def test_the_console_script_prints_no_traceback(tmp_path):
     assert proc.stderr.strip().count("\n") == 0 and "[forces] mu" in proc.stderr
 
 
-def test_presets_are_never_evaluated(tmp_path):
+def test_presets_are_never_evaluated(tmp_path, monkeypatch):
+    """Python in a preset or an override stays text: with eval/exec/compile unusable, every preset
+    still loads, and code that would evaluate to a valid value is still refused."""
+    import builtins
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("presets must not evaluate text")
+
+    for name in ("eval", "exec", "compile"):
+        monkeypatch.setattr(builtins, name, refuse)
+    for path in presets.shipped():
+        if "report" not in presets.read_toml(path):
+            presets.load(path)
     evil = tmp_path / "evil.toml"
-    evil.write_text('[run]\nsteps = "__import__(\'os\').system(\'touch pwned\')"\n')
+    evil.write_text('[run]\nsteps = "__import__(\'os\').getpid()"\n')  # an int, if evaluated
     with pytest.raises(BadInput, match="steps"):
         presets.load(evil)
-    assert not (tmp_path / "pwned").exists()
+    marker = tmp_path / "pwned"
+    with pytest.raises(BadInput, match="steps"):
+        presets.load("paper", [f"run.steps=__import__('os').system('touch {marker}') or 5"])
+    assert not marker.exists()

@@ -1,24 +1,40 @@
-"""`tifluid bench --quick` prints every row and writes the same figures as JSON."""
-import json
-import subprocess
-import sys
+"""`tifluid bench`'s own logic, without timing anything: the best-of rule on a fake clock, and
+every measured figure reaching the printed table (and the README's Markdown table)."""
+import pytest
+
+from tifluid import bench
+
+RESULT = {  # a measurement as `bench.measure` returns it, with distinctive numbers
+    "cpu_count": 2, "load_average": 0.37,
+    "steps": [{"n": 258, "direct_ms": 0.161, "barnes_hut_ms": 0.912, "pairs_per_s": 4.13e8, "numpy_ms": 1.53,
+               "networkx_ms_per_iter": 55.7},
+              {"n": 10242, "direct_ms": 26.7, "barnes_hut_ms": 10.4, "pairs_per_s": 3.93e9, "numpy_ms": 3510.0},
+              {"n": 655362, "direct_ms": None, "barnes_hut_ms": 1373.0}],
+    "relaxation": {"n": 10242, "steps": 500, "max_rel_diff": 3.9e-4},
+    "threads": {"n": 10242, "threads": 2, "ms_1_thread": 26.9, "ms_all_threads": 13.6, "speedup": 26.9 / 13.6},
+    "raster_ms_1280_tris_300px": 2.54,
+    "viewer_fps": {"258": 280.4, "2562": 192.2, "10242": 38.3},
+    "glass": [{"mesh": "octasphere(3)", "vertices": 258, "triangles": 512, "size": "300x300", "ssaa": 1,
+               "ms_per_frame": 38.44}],
+    "paper_run_s": 1.243,
+}
 
 
-def test_quick_bench_prints_every_row(tmp_path):
-    out = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, "-m", "tifluid", "bench", "--quick", "--json", str(out)],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr
-    text = proc.stdout
-    for needle in ("2562", "10242", "direct ms", "BH ms", "pairs/s", "numpy ms", "threads at N=10242",
-                   "raster, 1280 triangles", "viewer loop", "glass 300x300", "paper preset end to end"):
-        assert needle in text, needle
-    result = json.loads(out.read_text())
-    sizes = {row["n"]: row for row in result["steps"]}
-    assert set(sizes) == {258, 2562, 10242}
-    for row in sizes.values():
-        assert row["direct_ms"] > 0 and row["barnes_hut_ms"] > 0 and row["pairs_per_s"] > 0
-    assert all(row["numpy_ms"] > 0 for row in sizes.values())
-    assert result["threads"]["ms_1_thread"] > 0 and result["paper_run_s"] > 0
-    assert set(result["viewer_fps"]) == {"258", "2562", "10242"} and len(result["glass"]) == 3
-    assert "bench: step" not in text and "bench: step" in proc.stderr  # progress goes to stderr
+def test_timed_keeps_the_best_call_after_the_warm_up(monkeypatch):
+    durations = iter([5.0, 0.30, 0.10, 0.20, 0.25, 0.15])  # the first call compiles: ignored
+    now = [0.0]
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: now[0])
+
+    def call():
+        now[0] += next(durations)
+
+    assert bench.timed(call, min_seconds=0.8, max_calls=5) == pytest.approx(0.10)
+
+
+def test_the_table_prints_every_figure():
+    text = bench.table(RESULT)
+    for figure in ("0.16", "0.91", "26.70", "10.40", "2.57x", "3.93 Gpairs/s", "3510.00", "346x",
+                   "3.9e-04", "26.90 ms", "13.60 ms", "1.98x", "2.54 ms", "280 fps at N=258",
+                   "38 fps at N=10242", "38.4 ms/frame", "1.24 s"):
+        assert figure in text, figure
+    assert "655362" in text and "—" in text  # direct not run at 655362

@@ -327,5 +327,16 @@ def test_render_file_and_write_png(tmp_path):
         render_file(tmp_path / "missing.ply", tmp_path / "x.png")
 
 
-def test_all_shadings_listed():
-    assert SHADINGS == ("flat", "gouraud", "phong", "glass")
+def test_every_shading_is_offered_and_looks_different():
+    """The CLI's --shading (listed without importing Taichi) and the preset schema offer exactly
+    the renderer's shadings, and each one draws a different image."""
+    from tifluid import cli, presets
+
+    choices = next(a.choices for p in cli.build_parser()._subparsers._group_actions[0].choices.values()
+                   if p.prog.endswith("render") for a in p._actions if a.dest == "shading")
+    assert tuple(choices) == SHADINGS
+    assert dict((f.name, f) for f in __import__("dataclasses").fields(presets.Render))["shading"].metadata[
+        "choices"] == SHADINGS
+    v, f = sphere(2)
+    images = {s: render(v, f, width=40, height=40, shading=s).tobytes() for s in SHADINGS}
+    assert len(set(images.values())) == len(SHADINGS)

@@ -1,5 +1,6 @@
 """What a run leaves on disk: the files, their contents, and how they survive interruptions."""
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -97,21 +98,27 @@ def test_divergence_exits_3_and_keeps_frames(tmp_path, capsys):
     assert not (out / "final.ply").exists()
 
 
-def test_sigint_then_resume_matches_an_uninterrupted_run(tmp_path):
+def test_sigint_then_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch, capsys):
+    """A real SIGINT, sent by the run to itself at a fixed step (no race with the run's end):
+    the step finishes, a checkpoint is written, exit 130; --resume then writes the same files."""
+    from tifluid import solver
+
     preset = str(HERE / "presets/slow.toml")
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert runner.run(presets.load(preset), whole, progress=False).status == "done"
 
-    proc = subprocess.Popen([sys.executable, "-m", "tifluid", "run", preset, "--out", str(cut), "--quiet"],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    deadline = time.time() + 120
-    while len(list((cut / "frames").glob("frame_*.png"))) < 8 and time.time() < deadline:
-        time.sleep(0.05)
-    proc.send_signal(signal.SIGINT)
-    _, err = proc.communicate(timeout=120)
-    assert proc.returncode == 130, err
+    step = solver.Simulation.step
+
+    def interrupt_at_step_137(self, n=1):
+        step(self, n)
+        if self.step_count == 137:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    monkeypatch.setattr(solver.Simulation, "step", interrupt_at_step_137)
+    assert main(["run", preset, "--out", str(cut), "--quiet"]) == 130
+    monkeypatch.setattr(solver.Simulation, "step", step)
     record = json.loads((cut / "run.json").read_text())
-    assert record["status"] == "interrupted" and 0 < record["step"] < 400
+    assert record["status"] == "interrupted" and record["step"] == 137
     for f in (cut / "frames").glob("*.png"):
         iio.imread(f)  # every frame on disk is whole
     assert not list(cut.rglob(".*tmp*"))

@@ -270,6 +270,8 @@ def _check_mesh(preset: Preset, given: dict) -> None:
         if not preset.mesh.path:
             raise BadInput(f"{where} path: expected a mesh file for kind 'file'")
         path = preset.mesh_path()
+        if path.is_dir():
+            raise BadInput(f"{where} path: is a folder, expected a mesh file: {path}")
         if not path.is_file():
             raise BadInput(f"{where} path: mesh file not found: {path}")
 
