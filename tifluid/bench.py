@@ -289,8 +289,12 @@ def _first_use_line(u: dict) -> str:
             f"a second one {u['second_renderer_ms']:.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
 
 
-def run(quick: bool = False, json_path=None) -> str:
-    result = measure(quick, log=lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
+def _log(quiet: bool):
+    return (lambda msg: None) if quiet else (lambda msg: print(f"bench: {msg}", file=sys.stderr, flush=True))
+
+
+def run(quick: bool = False, json_path=None, quiet: bool = False) -> str:
+    result = measure(quick, log=_log(quiet))
     if json_path:
         fileio.write_json(json_path, result)
     return table(result)

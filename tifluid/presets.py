@@ -23,10 +23,31 @@ else:  # pragma: no cover
 from . import fileio
 from .errors import BadInput
 
-# The checkout's presets/ (editable install), else the copy a plain `pip install .` puts in share/.
-PRESET_DIR = next((d for d in (Path(__file__).resolve().parent.parent / "presets",
-                               Path(sys.prefix) / "share" / "tifluid" / "presets") if d.is_dir()),
-                  Path(__file__).resolve().parent.parent / "presets")
+
+
+def _preset_dir() -> Path:
+    """The checkout's presets/ when tifluid runs from its source tree (next to its pyproject.toml),
+    else the installed package data `tifluid.presets_data` (the same files). Never a folder that
+    merely happens to be called presets/ beside an installed tifluid (site-packages/presets)."""
+    root = Path(__file__).resolve().parent.parent
+    if (root / "presets").is_dir() and 'name = "tifluid"' in _text(root / "pyproject.toml"):
+        return root / "presets"
+    try:
+        from importlib.resources import files
+
+        return Path(str(files("tifluid") / "presets_data"))  # a plain folder in an installed tifluid
+    except (ImportError, TypeError):  # pragma: no cover
+        return root / "presets"
+
+
+def _text(path: Path) -> str:
+    try:
+        return path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError):
+        return ""
+
+
+PRESET_DIR = _preset_dir()
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
@@ -351,6 +372,8 @@ def _check_mesh_keys(where: str, mesh: Mesh, given, base_dir) -> None:
         if not mesh.path:
             raise BadInput(f"{where} path: expected a mesh file for kind 'file'")
         path = Path(base_dir, mesh.path)
+        if path.is_dir():
+            raise BadInput(f"{where} path: is a folder, expected a mesh file: {path}")
         if not path.exists():
             raise BadInput(f"{where} path: mesh file not found: {path}")
         _regular(path, MAX_MESH_BYTES, "a mesh file", f"{where} path")
@@ -457,9 +480,12 @@ def resolve_path(name: str | Path) -> Path:
     """A preset path as given, or the name of a shipped preset (`paper`, `paper.toml`)."""
     path = Path(name)
     if not path.exists():
-        shipped = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
-        if shipped.is_file():
-            return shipped
+        candidate = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
+        if candidate.is_file():
+            return candidate
+        close = difflib.get_close_matches(path.stem, [p.stem for p in shipped()], n=1)
+        if len(path.parts) == 1 and close:  # a bare name, perhaps a shipped preset misspelt
+            raise BadInput(f"{name}: preset not found; did you mean {close[0]!r}? (`tifluid presets` lists them)")
     return path
 
 
