@@ -20,15 +20,22 @@ def run_cli(capsys, *args):
     return code, captured.out, captured.err
 
 
+# Corpus files that try the same check by different routes, so share its message.
+SAME_CHECK = ({"dotted_key_500.toml", "nested_array_20.toml", "nested_array_500.toml", "nested_table_500.toml"},
+              {"mesh_file_dot.toml", "mesh_file_is_folder.toml"})
+
+
 def test_every_corpus_preset_checks_something_different(tmp_path, capsys):
     """Each bad preset is rejected for its own reason: no two give the same message (with file
-    names taken out), so a check that broke into a generic error would show here."""
-    messages = {}
+    names taken out) unless SAME_CHECK says they try one check, so a check that broke into a
+    generic error would show here."""
+    by_message = {}
     for path in BAD_PRESETS:
         code, _, stderr = run_cli(capsys, "run", str(path), "--out", str(tmp_path / path.stem), "--quiet")
         assert code == 2, path.name
-        messages[path.name] = re.sub(r"\S*(bad_inputs|/tmp)\S*", "<file>", stderr)
-    assert len(set(messages.values())) == len(messages), messages
+        by_message.setdefault(re.sub(r"\S*(bad_inputs|/tmp)\S*", "<file>", stderr), set()).add(path.name)
+    shared = [names for names in by_message.values() if len(names) > 1]
+    assert all(names in SAME_CHECK for names in shared), shared
 
 
 @pytest.mark.parametrize("path", BAD_PRESETS, ids=lambda p: p.stem)

@@ -17,6 +17,8 @@ RESULT = {  # a measurement as `bench.measure` returns it, with distinctive numb
     "glass": [{"mesh": "octasphere(3)", "vertices": 258, "triangles": 512, "size": "300x300", "ssaa": 1,
                "ms_per_frame": 38.44}],
     "paper_run_s": 1.243,
+    "first_use": {"first_simulation_ms": 612.0, "second_simulation_ms": 7.25, "first_renderer_ms": 844.0,
+                  "second_renderer_ms": 6.75, "paper_command_s": 1.87},
 }
 
 
@@ -35,6 +37,6 @@ def test_the_table_prints_every_figure():
     text = bench.table(RESULT)
     for figure in ("0.16", "0.91", "26.70", "10.40", "2.57x", "3.93 Gpairs/s", "3510.00", "346x",
                    "3.9e-04", "26.90 ms", "13.60 ms", "1.98x", "2.54 ms", "280 fps at N=258",
-                   "38 fps at N=10242", "38.4 ms/frame", "1.24 s"):
+                   "38 fps at N=10242", "38.4 ms/frame", "1.24 s", "612 ms", "7.2 ms", "844 ms", "6.8 ms", "1.87 s"):
         assert figure in text, figure
     assert "655362" in text and "—" in text  # direct not run at 655362

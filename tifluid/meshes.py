@@ -137,11 +137,15 @@ def load(path: str | os.PathLike):
 
     with quiet_libraries():
         try:
-            mesh = trimesh.load(path, force="mesh", process=True)
+            mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as exc:  # trimesh raises many types for unreadable files
             raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
         if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
             raise BadInput(f"{path}: holds no triangles; expected a closed triangle mesh")
+        if not np.isfinite(mesh.vertices).all():  # before processing, which would drop them silently
+            bad = int(np.argwhere(~np.isfinite(mesh.vertices))[0, 0])
+            raise BadInput(f"{path}: vertex {bad} has a non-finite coordinate; expected finite numbers")
+        mesh.process()  # merge the duplicate corners of STL-like formats
         vertices, faces = _out(mesh.vertices, mesh.faces)
         validate(vertices, faces, source=str(path))
     if signed_volume(vertices, faces) < 0:  # consistently wound but inside-out: turn it round
