@@ -45,18 +45,46 @@ def atomic_path(path: str | os.PathLike):
             tmp.unlink()
 
 
-def write_bytes(path, data: bytes) -> None:
-    with atomic_path(path) as tmp:
-        with open(tmp, "wb") as f:
-            f.write(data)
+def write_bytes(path, data: bytes, in_place_when_full: bool = False) -> None:
+    """Write `path` whole. With `in_place_when_full`, a disk too full for the temporary copy
+    still takes the new bytes in the blocks the old file already holds, when they fit: how
+    run.json comes to say "failed" on a full disk."""
+    try:
+        with atomic_path(path) as tmp:
+            with open(tmp, "wb") as f:
+                f.write(data)
+    except OSError as exc:
+        if not (in_place_when_full and exc.errno == errno.ENOSPC and _rewrite_in_place(Path(path), data)):
+            raise
 
 
-def write_text(path, text: str) -> None:
-    write_bytes(path, text.encode("utf-8"))
+def _rewrite_in_place(path: Path, data: bytes) -> bool:
+    """Overwrite a small file within the space it already has (one write, then truncate); False if it cannot."""
+    try:
+        st = os.stat(path)
+        if not stat.S_ISREG(st.st_mode) or len(data) > st.st_blocks * 512:
+            return False
+        fd = os.open(path, os.O_WRONLY)
+    except OSError:
+        return False
+    try:
+        if os.pwrite(fd, data, 0) != len(data):
+            return False
+        os.ftruncate(fd, len(data))
+        return True
+    except OSError:
+        return False
+    finally:
+        os.close(fd)
+
+
+def write_text(path, text: str, in_place_when_full: bool = False) -> None:
+    write_bytes(path, text.encode("utf-8"), in_place_when_full)
 
 
 def write_json(path, obj) -> None:
-    write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """JSON written whole; on a full disk, in place if it fits where the previous version was."""
+    write_text(path, json.dumps(obj, indent=2, sort_keys=False) + "\n", in_place_when_full=True)
 
 
 def remove_stale_temps(folder) -> list[Path]:
