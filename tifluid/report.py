@@ -88,23 +88,23 @@ class Member:
 def _report_settings(settings: Settings, table: dict, where: str) -> list:
     """Apply a [report] table to `settings`; returns its members (strings, unresolved)."""
     if not isinstance(table, dict):
-        raise BadInput(f"{where}: expected a table of keys, got {table!r}")
+        raise BadInput(f"{where}: expected a table of keys, got {presets.shown(table)}")
     for key in table:
         if key not in REPORT_KEYS:
             raise BadInput(f"{where}: unknown key {key!r}; expected one of {', '.join(REPORT_KEYS)}")
     members = table.get("members", [])
     if not isinstance(members, list) or not all(isinstance(m, str) and m for m in members):
-        raise BadInput(f"{where} members: expected a list of preset names or paths, got {members!r}")
+        raise BadInput(f"{where} members: expected a list of preset names or paths, got {presets.shown(members)}")
     if "checkpoints" in table:
         c = table["checkpoints"]
         if (not isinstance(c, list)
                 or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in c)):
-            raise BadInput(f"{where} checkpoints: expected a list of steps (integers >= 0), got {c!r}")
+            raise BadInput(f"{where} checkpoints: expected a list of steps (integers >= 0), got {presets.shown(c)}")
         settings.checkpoints = sorted(set(c))
     if "evolver_iterations" in table:
         n = table["evolver_iterations"]
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
-            raise BadInput(f"{where} evolver_iterations: expected an integer in [1, 100000], got {n!r}")
+            raise BadInput(f"{where} evolver_iterations: expected an integer in [1, 100000], got {presets.shown(n)}")
         settings.evolver_iterations = n
     return members
 
@@ -112,7 +112,7 @@ def _report_settings(settings: Settings, table: dict, where: str) -> list:
 def _shared(table, where: str) -> dict:
     """A report preset's [shared] sections, checked against the preset schema."""
     if not isinstance(table, dict) or not all(isinstance(v, dict) for v in table.values()):
-        raise BadInput(f"{where}: expected tables of preset keys like [shared.run], got {table!r}")
+        raise BadInput(f"{where}: expected tables of preset keys like [shared.run], got {presets.shown(table)}")
     for section in table:
         if section not in presets.SECTIONS:
             raise BadInput(f"{where}: unknown section {section!r}; expected one of {', '.join(presets.SECTIONS)}")
