@@ -12,7 +12,7 @@ triangles, this is S q = H φ with
 c_i is the solid angle the mesh subtends at x_i over 4π, computed from the same quadrature, so that
 H·1 = 0 exactly (a constant φ has no flux); on a faceted mesh it is 0.42–0.48, not ½, and ½ costs
 5–26% of accuracy. The quadrature is in `bem_quadrature` (Duffy for the singular, collapsed Gauss
-for near, 7 points for far triangles). Each droplet is its own interior problem, so the matrices are
+for near, 7 points for far, 3 for distant triangles). Each droplet is its own interior problem, so the matrices are
 per droplet (a block diagonal). q = S⁻¹Hφ is solved by GMRES (scipy, Jacobi-preconditioned), warm
 started from the last solution.
 
@@ -43,7 +43,7 @@ def check_size(n_vertices: int) -> None:
 
 @cache
 def _assemble_kernel(dtype):
-    singular, near, far, point_rule = rules(dtype)
+    singular, near, far, distant = rules(dtype)
     vec3 = ti.types.vector(3, dtype)
     arr = ti.types.ndarray(dtype=dtype, ndim=2)
 
@@ -52,65 +52,65 @@ def _assemble_kernel(dtype):
         return vec3(x[v, 0], x[v, 1], x[v, 2])
 
     @ti.kernel
-    def assemble(x: arr, weights: arr, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), gauss: arr,
+    def face_data(x: arr, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), out: arr):
+        """Per face: centroid (3), longest edge² (1), unit normal (3), area (1)."""
+        for f in range(faces.shape[0]):
+            pa, pb, pc = at(x, faces[f, 0]), at(x, faces[f, 1]), at(x, faces[f, 2])
+            c = (pa + pb + pc) / 3.0
+            normal = (pb - pa).cross(pc - pa)
+            area = normal.norm() / 2.0
+            normal /= 2.0 * area
+            h2 = ti.max((pa - pb).norm_sqr(), (pb - pc).norm_sqr(), (pc - pa).norm_sqr())
+            for k in ti.static(range(3)):
+                out[f, k] = c[k]
+                out[f, 4 + k] = normal[k]
+            out[f, 3] = h2
+            out[f, 7] = area
+
+    @ti.kernel
+    def assemble(x: arr, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), data: arr, gauss: arr,
                  near_factor: dtype, far_factor: dtype, S: arr, H: arr):
         n = x.shape[0]
         for i in range(n):
             xi = at(x, i)
-            # far field: the vertex rule, a point source A_j and dipole Σ_f∋j (A_f/3) n_f at each vertex
             for j in range(n):
-                sk = point_rule(xi, at(x, j), weights[j, 0], vec3(weights[j, 1], weights[j, 2], weights[j, 3]))
-                S[i, j] = ti.select(j == i, 0.0, sk[0])
-                H[i, j] = ti.select(j == i, 0.0, sk[1])
-            # near field: replace the vertex rule on triangles within far_factor of x_i by real quadrature
+                S[i, j] = 0.0
+                H[i, j] = 0.0
             for f in range(faces.shape[0]):
+                h2 = data[f, 3]
+                dist2 = (xi - vec3(data[f, 0], data[f, 1], data[f, 2])).norm_sqr()
                 a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-                pa, pb, pc = at(x, a), at(x, b), at(x, c)
-                h2 = ti.max((pa - pb).norm_sqr(), (pb - pc).norm_sqr(), (pc - pa).norm_sqr())
-                dist2 = (xi - (pa + pb + pc) / 3.0).norm_sqr()
-                if dist2 < far_factor * far_factor * h2:
+                sk = ti.Matrix.zero(dtype, 2, 3)
+                if dist2 >= far_factor * far_factor * h2:
+                    sk = distant(xi, at(x, a), at(x, b), at(x, c),
+                                 vec3(data[f, 4], data[f, 5], data[f, 6]), data[f, 7])
+                else:
                     # rotate the corners (keeping the orientation) so that the one at / nearest x_i is first
-                    da, db, dc = (xi - pa).norm_sqr(), (xi - pb).norm_sqr(), (xi - pc).norm_sqr()
+                    da, db, dc = (xi - at(x, a)).norm_sqr(), (xi - at(x, b)).norm_sqr(), (xi - at(x, c)).norm_sqr()
                     r = 0
                     if db < da and db <= dc:
                         r = 1
                     elif dc < da and dc < db:
                         r = 2
-                    v0, v1, v2 = faces[f, r], faces[f, (r + 1) % 3], faces[f, (r + 2) % 3]
-                    p0, p1, p2 = at(x, v0), at(x, v1), at(x, v2)
-                    sk = ti.Matrix.zero(dtype, 2, 3)
-                    if v0 == i:
-                        sk = singular(p0, p1, p2, gauss)
+                    a, b, c = faces[f, r], faces[f, (r + 1) % 3], faces[f, (r + 2) % 3]
+                    if a == i:
+                        sk = singular(at(x, a), at(x, b), at(x, c), gauss)
                     elif dist2 < near_factor * near_factor * h2:
-                        sk = near(xi, p0, p1, p2, gauss)
+                        sk = near(xi, at(x, a), at(x, b), at(x, c), gauss)
                     else:
-                        sk = far(xi, p0, p1, p2)
-                    normal = (p1 - p0).cross(p2 - p0)         # |normal| = 2A, so A/3 n = normal / 6
-                    share = normal.norm() / 6.0
-                    vs = ti.Vector([v0, v1, v2])
-                    for k in ti.static(range(3)):
-                        old = point_rule(xi, at(x, vs[k]), share, normal / 6.0)
-                        keep = vs[k] != i                     # the vertex rule skips j = i
-                        S[i, vs[k]] = S[i, vs[k]] + sk[0, k] - ti.select(keep, old[0], 0.0)
-                        H[i, vs[k]] = H[i, vs[k]] + sk[1, k] - ti.select(keep, old[1], 0.0)
+                        sk = far(xi, at(x, a), at(x, b), at(x, c))
+                S[i, a] = S[i, a] + sk[0, 0]
+                S[i, b] = S[i, b] + sk[0, 1]
+                S[i, c] = S[i, c] + sk[0, 2]
+                H[i, a] = H[i, a] + sk[1, 0]
+                H[i, b] = H[i, b] + sk[1, 1]
+                H[i, c] = H[i, c] + sk[1, 2]
             row = ti.cast(0.0, dtype)
             for j in range(n):
                 row += H[i, j]
             H[i, i] -= row          # the jump term c_i = −Σ_j K_ij
 
-    return assemble
-
-
-def vertex_weights(x, faces) -> np.ndarray:
-    """(N, 4): per vertex its area A_j = Σ_f∋j A_f/3 and its weighted normal Σ_f∋j (A_f/3) n_f,
-    the source and dipole strengths of the far-field vertex rule."""
-    x = np.asarray(x, np.float64)
-    cross = np.cross(x[faces[:, 1]] - x[faces[:, 0]], x[faces[:, 2]] - x[faces[:, 0]]) / 6.0
-    per_face = np.concatenate([np.linalg.norm(cross, axis=1, keepdims=True), cross], axis=1)
-    out = np.zeros((len(x), 4))
-    for k in range(3):
-        np.add.at(out, faces[:, k], per_face)
-    return out
+    return face_data, assemble
 
 
 def _np_dtype(dtype):
@@ -125,9 +125,9 @@ class DtN:
                  gauss_order: int = GAUSS_ORDER):
         check_size(topology.n_vertices)
         self.topology, self.dtype, self.rtol, self.near = topology, dtype, float(rtol), float(near)
-        self.far = float(far)
+        self.far = max(float(far), 1.0)   # incident triangles always take the singular rule
         self._np = _np_dtype(dtype)
-        self._kernel = _assemble_kernel(dtype)
+        self._face_data, self._assemble = _assemble_kernel(dtype)
         self._gauss = gauss01(gauss_order).astype(self._np)
         self.blocks = []
         for d in range(topology.n_droplets):
@@ -135,7 +135,8 @@ class DtN:
             n = v1 - v0
             faces = np.ascontiguousarray(topology.faces[f0:f1] - v0, np.int32)
             self.blocks.append(dict(v=(v0, v1), faces=faces, S=np.zeros((n, n), self._np),
-                                    H=np.zeros((n, n), self._np), diag=np.ones(n)))
+                                    H=np.zeros((n, n), self._np), diag=np.ones(n),
+                                    data=np.zeros((len(faces), 8), self._np)))
         self.q = np.zeros(topology.n_vertices)
         self.iterations = 0
 
@@ -144,8 +145,8 @@ class DtN:
         for b in self.blocks:
             v0, v1 = b["v"]
             xd = np.ascontiguousarray(x[v0:v1], self._np)
-            w = vertex_weights(xd, b["faces"]).astype(self._np)
-            self._kernel(xd, w, b["faces"], self._gauss, self.near, self.far, b["S"], b["H"])
+            self._face_data(xd, b["faces"], b["data"])
+            self._assemble(xd, b["faces"], b["data"], self._gauss, self.near, self.far, b["S"], b["H"])
             b["diag"] = np.diag(b["S"]).astype(np.float64)
 
     def solve(self, phi, guess=None) -> np.ndarray:

@@ -27,7 +27,7 @@ from ._ti import ti
 
 GAUSS_ORDER = 8          # per direction, for the singular and near rules (8 × 8 points)
 NEAR = 1.5               # a triangle is near when |x − centroid| < NEAR · its longest edge
-FAR = 4.0                # ... and distant (3 points instead of 7) beyond FAR · its longest edge
+FAR = 2.0                # ... and distant (3 points instead of 7) beyond FAR · its longest edge
 
 # Dunavant degree-5: (barycentric l0, l1, l2, weight), weights summing to 1.
 _A1, _B1, _W1 = 0.059715871789770, 0.470142064105115, 0.132394152788506
@@ -35,6 +35,9 @@ _A2, _B2, _W2 = 0.797426985353087, 0.101286507323456, 0.125939180544827
 DUNAVANT7 = ((1 / 3, 1 / 3, 1 / 3, 0.225),
              (_A1, _B1, _B1, _W1), (_B1, _A1, _B1, _W1), (_B1, _B1, _A1, _W1),
              (_A2, _B2, _B2, _W2), (_B2, _A2, _B2, _W2), (_B2, _B2, _A2, _W2))
+
+# Strang–Fix degree 2: 3 interior points, for distant triangles.
+STRANG3 = ((2 / 3, 1 / 6, 1 / 6, 1 / 3), (1 / 6, 2 / 3, 1 / 6, 1 / 3), (1 / 6, 1 / 6, 2 / 3, 1 / 3))
 
 
 def gauss01(n: int = GAUSS_ORDER) -> np.ndarray:
@@ -97,12 +100,16 @@ def rules(dtype):
         return ti.Matrix.rows([s, k])
 
     @ti.func
-    def point(x, y, area, area_normal):
-        """G and ∂G/∂n of a point source of strength `area` and a dipole `area_normal` at y."""
-        d = x - y
-        r2 = d.norm_sqr()
-        inv_r = 1.0 / ti.sqrt(ti.max(r2, 1e-300))
-        g = quarter_pi * inv_r
-        return ti.Vector([g * area, g * inv_r * inv_r * d.dot(area_normal)])
+    def distant(x, p0, p1, p2, normal, area):
+        """Strang–Fix degree 2 (3 points), with the face's unit normal and area given."""
+        s, k = vec3(0.0, 0.0, 0.0), vec3(0.0, 0.0, 0.0)
+        for q in ti.static(STRANG3):
+            psi = vec3(q[0], q[1], q[2])
+            d = x - (q[0] * p0 + q[1] * p1 + q[2] * p2)
+            inv_r = 1.0 / d.norm()
+            w = q[3] * area * quarter_pi * inv_r
+            s += w * psi
+            k += w * d.dot(normal) * inv_r * inv_r * psi
+        return ti.Matrix.rows([s, k])
 
-    return singular, near, far, point
+    return singular, near, far, distant
