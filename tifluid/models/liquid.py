@@ -1,0 +1,327 @@
+"""`liquid`: an inviscid (or lightly viscous) incompressible drop by potential flow on its surface
+alone, after Da, Hahn, Batty, Wojtan & Grinspun, "Surface-Only Liquids" (SIGGRAPH 2016).
+
+Inside each droplet u = ∇φ with φ harmonic, so the surface values of φ fix everything: the normal
+derivative q = ∂φ/∂n comes from the boundary-element Dirichlet-to-Neumann map (`tifluid.bem`), and
+the surface velocity is u = ∇_s φ + q n. One step (symplectic Euler, one BEM solve):
+
+    q = DtN_x(φ);  u = ∇_s φ + q n
+    x ← x + dt u, then each droplet's volume is restored exactly by moving along ∇V (Newton)
+    φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices)
+
+κ_i = ∇A_i·∇V_i/|∇V_i|² (`surface.curvature`): far more even than the cotangent curvature, which
+drives fake flows. A uniform part of the pressure moves nothing, so each droplet's area-weighted
+mean of the φ rate is removed (a gauge; φ stays bounded). SI units throughout: γ in N/m, ρ in
+kg/m³, ν in m²/s, lengths in m, t in s.
+
+Time step: dt = cfl·√(ρΔx³/(2πγ)), the capillary-wave limit at the mesh's edge length Δx (stable
+at cfl 0.8, blown up at 1.0 in prototyping). Δx is the mean edge of an icosphere with the droplet's
+vertex count and volume, Δx = R·√(8π/(√3 N)), so the step is known from the scene alone.
+
+Viscosity (an approximation): viscous potential flow with a normal-stress correction. The pressure
+gains p_visc = 2μ[2(−Δ_s φ) − 3Hq − H²(φ − φ̄)], H = κ/2 the mean curvature. On a sphere the mode
+φ ∝ r^l Y_l gets p_visc = 2μ(l−1)(2l+1)φ/R², whose work ∮p_visc q dA is exactly the viscous
+dissipation μ∮∂_n|u|² dA of that mode, so each mode decays at Lamb's rate (l−1)(2l+1)ν/R² and
+translation (l = 1) is not damped. Valid while the drop is near-spherical and underdamped
+(Ohnesorge number small); boundary-layer vorticity is ignored.
+
+`filter` (off by default) relaxes φ towards its neighbour mean by that fraction each step, to
+tame the weak spurious growing modes of very long inviscid runs; it damps real short waves too.
+"""
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from .. import surface
+from .._ti import ti
+from ..bem import DtN, check_size
+from ..errors import BadInput
+from ..state import State
+
+DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
+
+
+@ti.func
+def _row3(ti_x: ti.template(), i):
+    return ti.Vector([ti_x[i, 0], ti_x[i, 1], ti_x[i, 2]])
+
+
+@ti.kernel
+def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.types.ndarray(),
+                      faces: ti.types.ndarray(), offsets: ti.types.ndarray(),
+                      vertex_faces: ti.types.ndarray(), u: ti.types.ndarray()):
+    """u_i = ∇_s φ + q_i n_i: the area-weighted mean of the incident faces' gradients of the linear
+    φ (∇φ_f = Σ_k φ_k n̂_f × e_k / 2A_f, e_k the edge opposite corner k), n_i the area-weighted normal.
+    A gather over the vertex's faces in a fixed order."""
+    for i in range(x.shape[0]):
+        grad = _row3(x, i) * 0.0
+        normal = grad
+        area = 0.0 * x[i, 0]
+        for k in range(offsets[i], offsets[i + 1]):
+            f = vertex_faces[k]
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            pa, pb, pc = _row3(x, a), _row3(x, b), _row3(x, c)
+            n2 = (pb - pa).cross(pc - pa)          # 2A n̂
+            grad += 0.5 * n2.normalized().cross(phi[a] * (pc - pb) + phi[b] * (pa - pc) + phi[c] * (pb - pa))
+            normal += n2
+            area += 0.5 * n2.norm()
+        n = normal.normalized()
+        v = grad / area + q[i] * n
+        for d in ti.static(range(3)):
+            u[i, d] = v[d]
+
+
+def legendre(l: int, t):
+    """P_l(t) by the three-term recurrence."""
+    p0, p1 = np.ones_like(t), t
+    if l == 0:
+        return p0
+    for k in range(1, l):
+        p0, p1 = p1, ((2 * k + 1) * t * p1 - k * p0) / (k + 1)
+    return p1
+
+
+def centroid(x, faces) -> np.ndarray:
+    """The volume centroid of one closed mesh."""
+    a, b, c = (np.asarray(x, np.float64)[faces[:, k]] for k in range(3))
+    v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6
+    return (v[:, None] * (a + b + c)).sum(0) / (4 * v.sum())
+
+
+def mode_amplitudes(x, faces, ls=(2, 3), axis=(0.0, 0.0, 1.0)) -> dict:
+    """a_l/a_0 of the radius r(θ) about the volume centroid, θ from `axis`: the Legendre projection
+    a_l = (2l+1)/(4π) ∮ r P_l(cos θ) dΩ, with each vertex weighted by a third of its faces' solid
+    angles. For r = R(1 + ε P_l) it gives ε (to O(ε²))."""
+    x = np.asarray(x, np.float64) - centroid(x, faces)
+    a, b, c = (x[faces[:, k]] for k in range(3))
+    la, lb, lc = (np.linalg.norm(p, axis=1) for p in (a, b, c))
+    num = np.einsum("ij,ij->i", a, np.cross(b, c))
+    den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la \
+        + np.einsum("ij,ij->i", c, a) * lb
+    omega = 2 * np.arctan2(num, den)                       # Van Oosterom–Strackee solid angle
+    w = np.bincount(faces.ravel(), np.repeat(omega / 3, 3), minlength=len(x))
+    r = np.linalg.norm(x, axis=1)
+    t = x @ np.asarray(axis, np.float64) / r
+    a0 = (w * r).sum() / (4 * np.pi)
+    return {l: (2 * l + 1) / (4 * np.pi) * (w * r * legendre(l, t)).sum() / a0 for l in ls}
+
+
+def equilibrium(x, topology, volumes, tol: float = 1e-12, max_iter: int = 200, tau: float = 0.1) -> np.ndarray:
+    """The liquid's discrete rest shape near `x`: every vertex moved along its normal until the
+    curvature κ_i = ∇A_i·∇V_i/|∇V_i|² is the same at all vertices of a droplet (to `tol` relative),
+    each droplet at its volume. Then φ = 0 stays at rest exactly: the Bernoulli rate is uniform.
+
+    Only κ enters the dynamics, not the tangential part of ∇A, so this is all the liquid needs (the
+    least-area minimiser also moves vertices tangentially, which converges far more slowly). An
+    H¹-smoothed step δ = τR²(M + τR²L)⁻¹ M(κ − κ̄) inward, then the volume put back; converges in
+    10–20 iterations on icospheres, ~40 on a UV sphere."""
+    x = np.array(x, np.float64)
+    droplet = topology.droplet
+    n_d = topology.n_droplets
+    per = lambda a: np.bincount(droplet, a, minlength=n_d)
+    radius = (3 * np.abs(np.asarray(volumes, np.float64)) / (4 * np.pi)) ** (1 / 3)
+    step = tau * radius[droplet] ** 2
+    for _ in range(max_iter):
+        mass = surface.lumped_mass(x, topology.faces)
+        ga, gv = surface.gradients(x, topology)
+        kappa = surface.curvature(ga, gv)
+        mean = per(mass * kappa) / per(mass)
+        dk = kappa - mean[droplet]
+        if np.all(np.abs(dk) <= tol * np.abs(mean[droplet])):
+            break
+        P = sp.diags(mass) + sp.diags(step) @ surface.cotangent_laplacian(x, topology.faces)
+        delta = step * spla.spsolve(P.tocsc(), mass * dk)
+        x = x - delta[:, None] * gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        x = _project_volume(x, topology, volumes)
+    return x
+
+
+def _project_volume(x, topology, volumes) -> np.ndarray:
+    """x moved along ∇V, one multiplier per droplet, until every droplet has its volume (Newton)."""
+    droplet, volumes = topology.droplet, np.asarray(volumes, np.float64)
+    for _ in range(8):
+        _, vol = surface.areas_volumes(x, topology)
+        err = volumes - vol
+        if np.all(np.abs(err) <= 1e-15 * np.abs(volumes)):
+            break
+        _, gv = surface.gradients(x, topology)
+        lam = err / np.bincount(droplet, np.einsum("ij,ij->i", gv, gv), minlength=topology.n_droplets)
+        x = x + lam[droplet, None] * gv
+    return x
+
+
+class Liquid:
+    """The `liquid` integrator (see the module docstring and tifluid.models for the contract).
+
+    surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
+    None for cfl × the capillary limit; filter ∈ [0, 1) (0: off). `rotation` is refused: potential
+    flow carries no vorticity. Walls are refused (free drops only).
+    """
+
+    converged = False
+
+    def __init__(self, scene, dtype=ti.f64, surface_tension=DEFAULTS["surface_tension"],
+                 density=DEFAULTS["density"], viscosity=DEFAULTS["viscosity"], dt=None,
+                 cfl=DEFAULTS["cfl"], filter=0.0, rotation=None, rtol=1e-10):
+        if rotation is not None and np.any(np.asarray(rotation, float) != 0):
+            raise BadInput("[fluid] rotation: the liquid model is potential flow, which carries no "
+                           "vorticity, so a spinning drop cannot be represented; expected no rotation, "
+                           f"got {rotation}")
+        if scene.walls:
+            raise BadInput(f"[walls]: the liquid model simulates free drops only; expected no walls, "
+                           f"got {len(scene.walls)}")
+        for key, value, low in (("surface_tension", surface_tension, 0.0), ("density", density, 0.0)):
+            if not np.isfinite(value) or value <= low:
+                raise BadInput(f"[fluid] {key}: expected a positive number, got {value}")
+        if not np.isfinite(viscosity) or viscosity < 0:
+            raise BadInput(f"[fluid] viscosity: expected a number >= 0 (m²/s), got {viscosity}")
+        if not 0 < cfl <= 1:
+            raise BadInput(f"[run] cfl: expected a number in (0, 1], got {cfl}")
+        if not 0 <= filter < 1:
+            raise BadInput(f"[fluid] filter: expected a number in [0, 1), got {filter}")
+        self.gamma, self.rho, self.nu = float(surface_tension), float(density), float(viscosity)
+        self.cfl, self.filter, self.dtype, self.rtol = float(cfl), float(filter), dtype, rtol
+        self._given_dt = None if dt is None or dt == "auto" else float(dt)
+        if self._given_dt is not None and not (np.isfinite(self._given_dt) and self._given_dt > 0):
+            raise BadInput(f"[run] dt: expected a positive number of seconds or \"auto\", got {dt}")
+        self.rebuild(scene, None)
+
+    # ------------------------------------------------------------------ scene and time step
+    def rebuild(self, scene, state) -> None:
+        check_size(scene.topology.n_vertices)
+        self.scene, self.topology = scene, scene.topology
+        self.dtn = DtN(self.topology, self.dtype, rtol=self.rtol)
+        if state is not None and state.extra.get("q") is not None and len(state.extra["q"]) == self.topology.n_vertices:
+            self.dtn.q = np.array(state.extra["q"], np.float64)
+        offsets, vf, _ = self.topology.vertex_faces
+        self._offsets, self._vertex_faces = np.ascontiguousarray(offsets), np.ascontiguousarray(vf)
+        self._faces = np.ascontiguousarray(self.topology.faces)
+        self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
+        self.dt = self._given_dt or self.capillary_dt() * self.cfl
+        self._cache = None
+        self._droplet = self.topology.droplet
+        e = self.topology.edges
+        n = self.topology.n_vertices
+        adj = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
+        self._neighbour_mean = sp.diags(1 / np.asarray(adj.sum(1)).ravel()) @ adj
+
+    def capillary_dt(self) -> float:
+        """√(ρΔx³/(2πγ)) with Δx the mean icosphere edge for each droplet's vertex count and volume
+        (the smallest over droplets)."""
+        out = np.inf
+        for (v0, v1), vol in zip(self.topology.vertex_ranges, self.volumes):
+            radius = (3 * abs(vol) / (4 * np.pi)) ** (1 / 3)
+            dx = radius * np.sqrt(8 * np.pi / (np.sqrt(3) * (v1 - v0)))
+            out = min(out, np.sqrt(self.rho * dx**3 / (2 * np.pi * self.gamma)))
+        return float(out)
+
+    # ------------------------------------------------------------------ pieces of a step
+    def _solve(self, x, phi) -> np.ndarray:
+        """q = DtN_x(φ), reused when the same (x, φ) was solved last (metrics, then the step)."""
+        key = (hash(x.tobytes()), hash(phi.tobytes()))
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, self.dtn(x, phi))
+        return self._cache[1]
+
+    def velocity(self, x, phi, q) -> np.ndarray:
+        u = np.empty_like(x)
+        _surface_velocity(x, phi, q, self._faces, self._offsets, self._vertex_faces, u)
+        return u
+
+    def _per_droplet(self, values) -> np.ndarray:
+        return np.bincount(self._droplet, values, minlength=self.topology.n_droplets)
+
+    def project_volume(self, x) -> np.ndarray:
+        return _project_volume(x, self.topology, self.volumes)
+
+    def pressure(self, x, phi, q) -> np.ndarray:
+        """γκ + p_visc at the vertices (Pa)."""
+        ga, gv = surface.gradients(x, self.topology)
+        kappa = surface.curvature(ga, gv)
+        p = self.gamma * kappa
+        if self.nu > 0:
+            mass = surface.lumped_mass(x, self._faces)
+            minus_laplacian = (surface.cotangent_laplacian(x, self._faces) @ phi) / mass   # −Δ_s φ
+            h = kappa / 2
+            mean_phi = (self._per_droplet(mass * phi) / self._per_droplet(mass))[self._droplet]
+            p = p + 2 * self.rho * self.nu * (2 * minus_laplacian - 3 * h * q - h * h * (phi - mean_phi))
+        return p
+
+    def step(self, state: State) -> None:
+        x, phi = state.x, state.phi
+        q = self._solve(x, phi)
+        u = self.velocity(x, phi, q)
+        x_new = self.project_volume(x + self.dt * u)
+        rate = 0.5 * np.einsum("ij,ij->i", u, u) - self.pressure(x_new, phi, q) / self.rho
+        mass = surface.lumped_mass(x_new, self._faces)
+        rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
+        phi_new = phi + self.dt * rate
+        if self.filter > 0:
+            phi_new = (1 - self.filter) * phi_new + self.filter * (self._neighbour_mean @ phi_new)
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
+            from ..errors import Diverged
+            raise Diverged("liquid: non-finite positions or potential", state.step)
+        state.x, state.phi = x_new, phi_new
+        state.extra["q"] = q
+        state.step += 1
+        state.time += self.dt
+
+    # ------------------------------------------------------------------ start and metrics
+    def initial_state(self, x, mode=0, amplitude=0.0, squeeze_mode=0, squeeze_speed=0.0, axis=(0, 0, 1),
+                      relax=True) -> State:
+        """The start: positions `x`, first brought to the discrete equilibrium (`equilibrium`, unless
+        relax=False) at the scene's volumes, then each droplet deformed radially about its centroid by r → r(1 + amplitude·P_mode(cos θ)) and put
+        back to its volume; φ = its translation velocity·x plus an l = `squeeze_mode` potential
+        φ = (s R/l)(r/R)^l P_l(cos θ) whose normal speed at the poles is s = `squeeze_speed` (m/s)."""
+        x = equilibrium(x, self.topology, self.volumes) if relax else np.array(x, np.float64)
+        axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+        phi = np.zeros(len(x))
+        for d, drop in enumerate(self.scene.droplets):
+            (v0, v1), (f0, f1) = self.topology.vertex_ranges[d], self.topology.face_ranges[d]
+            xd, faces = x[v0:v1], self.topology.faces[f0:f1] - v0
+            c = centroid(xd, faces)
+            rel = xd - c
+            r = np.linalg.norm(rel, axis=1)
+            if mode and amplitude:
+                x[v0:v1] = c + rel * (1 + amplitude * legendre(int(mode), rel @ axis / r))[:, None]
+                rel = x[v0:v1] - c
+                r = np.linalg.norm(rel, axis=1)
+            radius = (3 * drop.volume / (4 * np.pi)) ** (1 / 3)
+            phi[v0:v1] = rel @ np.asarray(drop.velocity, np.float64)
+            if squeeze_mode and squeeze_speed:
+                l = int(squeeze_mode)
+                phi[v0:v1] += squeeze_speed * radius / l * (r / radius) ** l * legendre(l, rel @ axis / r)
+        return State(self.project_volume(x), phi=phi)
+
+    def metrics(self, state: State) -> dict:
+        x, phi = state.x, state.phi
+        q = self._solve(x, phi)
+        mass = surface.lumped_mass(x, self._faces)
+        area, vol = surface.areas_volumes(x, self.topology)
+        kinetic = 0.5 * self.rho * float((mass * phi * q).sum())
+        surface_energy = self.gamma * float(area.sum())
+        _, gv = surface.gradients(x, self.topology)
+        momentum = (phi[:, None] * gv).sum(0)                  # ∮φ n dA / ρ, all droplets
+        com_velocity = momentum / vol.sum()
+        f0, f1 = self.topology.face_ranges[0]
+        v0, v1 = self.topology.vertex_ranges[0]
+        modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0)
+        return dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
+                    energy_total=kinetic + surface_energy, volume=float(vol.sum()),
+                    com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
+                    com_velocity_z=com_velocity[2], mode_l2=modes[2], mode_l3=modes[3],
+                    gmres_iterations=self.dtn.iterations)
+
+    def close(self) -> None:
+        self.dtn = None
+        self._cache = None
+
+
+def rayleigh_period(l: int, surface_tension: float, density: float, radius: float) -> float:
+    """2π/ω_l with ω_l² = l(l−1)(l+2)γ/(ρR³)."""
+    return 2 * np.pi / np.sqrt(l * (l - 1) * (l + 2) * surface_tension / (density * radius**3))
+
+
+def lamb_decay_rate(l: int, viscosity: float, radius: float) -> float:
+    """(l−1)(2l+1)ν/R²: the amplitude decay rate of mode l of a weakly viscous drop."""
+    return (l - 1) * (2 * l + 1) * viscosity / radius**2
