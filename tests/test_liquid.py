@@ -1,0 +1,181 @@
+"""The potential-flow liquid against Rayleigh's periods, Lamb's decay rate and the conservation laws.
+
+Units γ = ρ = R = 1 (the model is in SI; these are SI numbers too). Periods are measured as twice
+the time of the first turning point of the l-mode amplitude: a drop released from rest oscillates
+symmetrically about it, and half a period is enough (the bench measures whole periods)."""
+import numpy as np
+import pytest
+
+from tifluid import _ti, meshes, surface
+from tifluid.errors import BadInput
+from tifluid.scene import Droplet, Scene, Wall
+from tifluid.topology import Topology
+
+_ti.init("cpu")
+from tifluid.models.liquid import Liquid, equilibrium, lamb_decay_rate, mode_amplitudes, rayleigh_period  # noqa: E402
+
+VOLUME = 4 * np.pi / 3
+
+
+def scene_of(subdivisions, velocity=(0.0, 0.0, 0.0)):
+    v, f = meshes.icosphere(subdivisions)
+    return v, Scene(Topology.of(f, len(v)), (Droplet(0, VOLUME, velocity),))
+
+
+def run(liquid, state, steps, every=1):
+    rows = [liquid.metrics(state)]
+    for k in range(steps):
+        liquid.step(state)
+        if (k + 1) % every == 0:
+            rows.append(liquid.metrics(state))
+    return {key: np.array([r[key] for r in rows]) for key in rows[0]}
+
+
+def half_period_turn(t, a):
+    """Time of the first minimum of a(t), by a parabola through the samples around it."""
+    k = int(np.argmin(a))
+    assert 3 <= k < len(a) - 3, "the minimum must lie inside the run"
+    c = np.polyfit(t[k - 3:k + 4], a[k - 3:k + 4], 2)
+    return -c[1] / (2 * c[0])
+
+
+def measured_period(subdivisions, l, eps=0.03, **kwargs):
+    v, scene = scene_of(subdivisions)
+    liquid = Liquid(scene, surface_tension=1.0, density=1.0, **kwargs)
+    state = liquid.initial_state(v, mode=l, amplitude=eps)
+    T = rayleigh_period(l, 1.0, 1.0, 1.0)
+    m = run(liquid, state, int(0.6 * T / liquid.dt))
+    return 2 * half_period_turn(m["time"], m[f"mode_l{l}"]), T
+
+
+def test_mode_amplitudes_are_the_legendre_coefficients():
+    v, f = meshes.icosphere(4)
+    for l in (2, 3):
+        r = 1 + 0.03 * np.polynomial.legendre.legval(v[:, 2], [0] * l + [1])
+        modes = mode_amplitudes(v * r[:, None] + [0.2, -0.1, 0.3], f)
+        assert abs(modes[l] - 0.03) < 1e-3, modes
+        assert abs(modes[5 - l]) < 1e-3, modes            # the other one sees nothing
+
+
+def test_rayleigh_period_l2_at_642():
+    period, T = measured_period(3, 2)
+    assert abs(period / T - 1) <= 0.011, period / T - 1
+
+
+def test_rayleigh_period_l3_at_642():
+    period, T = measured_period(3, 3)
+    assert abs(period / T - 1) <= 0.015, period / T - 1
+
+
+def test_rayleigh_period_in_si_units():
+    # a 2 cm water ball: T_2 = 0.74 s (the issue's figure); 162 vertices, so a coarser tolerance
+    v, f = meshes.icosphere(2)
+    R = 0.02
+    scene = Scene(Topology.of(f, len(v)), (Droplet(0, VOLUME * R**3),))
+    liquid = Liquid(scene)                                # water by default
+    T = rayleigh_period(2, 0.072, 1000.0, R)
+    assert abs(T - 0.74) < 0.01
+    state = liquid.initial_state(v * R, mode=2, amplitude=0.03)
+    m = run(liquid, state, int(0.6 * T / liquid.dt))
+    assert abs(2 * half_period_turn(m["time"], m["mode_l2"]) / T - 1) < 0.03
+
+
+@pytest.fixture(scope="module")
+def five_periods():
+    """An inviscid l = 2 drop over 5 periods at 162 vertices (642 is in the bench: 950 steps)."""
+    v, scene = scene_of(2)
+    liquid = Liquid(scene, surface_tension=1.0, density=1.0)
+    rest_area = surface.areas_volumes(equilibrium(v, scene.topology, [VOLUME]), scene.topology)[0][0]
+    state = liquid.initial_state(v, mode=2, amplitude=0.03)
+    m = run(liquid, state, int(5 * rayleigh_period(2, 1, 1, 1) / liquid.dt))
+    return m, rest_area
+
+
+def test_energy_is_kept_over_five_periods(five_periods):
+    m, rest_area = five_periods
+    oscillation = m["energy_total"][0] - rest_area        # γ = 1
+    drift = (m["energy_total"] - m["energy_total"][0]) / oscillation
+    assert abs(drift[-1]) <= 0.02, drift[-1]
+    assert np.abs(drift).max() <= 0.05, np.abs(drift).max()
+    assert m["kinetic_energy"].max() > 0.8 * oscillation  # it really oscillates
+
+
+def test_volume_is_kept_exactly(five_periods):
+    m, _ = five_periods
+    assert np.abs(m["volume"] / VOLUME - 1).max() <= 1e-9
+
+
+@pytest.fixture(scope="module")
+def resting():
+    v, scene = scene_of(3)
+    liquid = Liquid(scene, surface_tension=1.0, density=1.0)
+    state = liquid.initial_state(v)
+    x0 = state.x.copy()
+    speeds = []
+    for _ in range(60):
+        q = liquid._solve(state.x, state.phi)
+        speeds.append(np.linalg.norm(liquid.velocity(state.x, state.phi, q), axis=1).max())
+        liquid.step(state)
+    return x0, state, max(speeds), scene
+
+
+def test_resting_sphere_stays_at_rest(resting):
+    _, _, peak, _ = resting
+    velocity_scale = np.sqrt(8.0)          # R ω_2 = √(l(l−1)(l+2)γ/(ρR)) for l = 2
+    assert peak <= 1e-5 * velocity_scale, peak
+
+
+def test_resting_centre_of_mass_stays(resting):
+    x0, state, _, scene = resting
+    from tifluid.models.liquid import centroid
+    f = scene.topology.faces
+    assert np.linalg.norm(centroid(state.x, f) - centroid(x0, f)) <= 1e-6
+
+
+def test_translation_is_uniform_and_undamped_by_viscosity():
+    v, scene = scene_of(2, velocity=(0.1, 0.0, 0.0))
+    liquid = Liquid(scene, surface_tension=1.0, density=1.0, viscosity=0.02)
+    state = liquid.initial_state(v)
+    m = run(liquid, state, 20)
+    np.testing.assert_allclose(m["com_velocity_x"], 0.1, rtol=2e-3)
+    assert np.abs(m["com_velocity_y"]).max() < 1e-6
+    expected_ke = 0.5 * VOLUME * 0.1**2
+    assert abs(m["kinetic_energy"][-1] / expected_ke - 1) < 0.02
+
+
+def test_viscous_decay_at_lambs_rate():
+    # the same drop with and without viscosity; the amplitude ratio at the turning points is e^{−βt}
+    nu, eps = 0.02, 0.01
+    T = rayleigh_period(2, 1, 1, 1)
+    out = {}
+    for viscosity in (0.0, nu):
+        v, scene = scene_of(2)
+        liquid = Liquid(scene, surface_tension=1.0, density=1.0, viscosity=viscosity)
+        state = liquid.initial_state(v, mode=2, amplitude=eps)
+        out[viscosity] = run(liquid, state, int(1.05 * T / liquid.dt))
+    t, a0, a1 = out[0.0]["time"], out[0.0]["mode_l2"], out[nu]["mode_l2"]
+    rates = []
+    for window in (slice(int(0.35 * len(t)), int(0.65 * len(t))), slice(int(0.85 * len(t)), None)):
+        k0 = window.start + np.argmax(np.abs(a0[window]))
+        rates.append(-np.log(a1[k0] / a0[k0]) / t[k0])
+    beta = lamb_decay_rate(2, nu, 1.0)
+    for rate in rates:
+        assert abs(rate / beta - 1) <= 0.10, (rates, beta)
+
+
+def test_squeeze_starts_a_wobble():
+    v, scene = scene_of(2)
+    liquid = Liquid(scene, surface_tension=1.0, density=1.0)
+    state = liquid.initial_state(v, squeeze_mode=2, squeeze_speed=0.05)
+    m = run(liquid, state, 5)
+    # the poles move out at 0.05: r = 1 + 0.05 t P_2, so a_2 = 0.05 t early on
+    np.testing.assert_allclose(m["mode_l2"][1:], 0.05 * m["time"][1:], rtol=0.05)
+
+
+def test_rotation_and_walls_are_refused():
+    v, scene = scene_of(1)
+    with pytest.raises(BadInput, match="vorticity"):
+        Liquid(scene, rotation=(0, 0, 1.0))
+    walled = Scene(scene.topology, scene.droplets, (Wall((0, 0, -1.0), (0, 0, 1.0)),))
+    with pytest.raises(BadInput, match="walls"):
+        Liquid(walled)
