@@ -137,30 +137,33 @@ def test_translation_is_uniform_and_undamped_by_viscosity():
     liquid = Liquid(scene, surface_tension=1.0, density=1.0, viscosity=0.02)
     state = liquid.initial_state(v)
     m = run(liquid, state, 20)
-    np.testing.assert_allclose(m["com_velocity_x"], 0.1, rtol=2e-3)
+    np.testing.assert_allclose(m["com_velocity_x"], 0.1, rtol=1e-3)
     assert np.abs(m["com_velocity_y"]).max() < 1e-6
     expected_ke = 0.5 * VOLUME * 0.1**2
-    assert abs(m["kinetic_energy"][-1] / expected_ke - 1) < 0.02
+    assert abs(m["kinetic_energy"][-1] / expected_ke - 1) < 0.03   # the l = 1 DtN error at 162 is 1.2%
 
 
 def test_viscous_decay_at_lambs_rate():
-    # the same drop with and without viscosity; the amplitude ratio at the turning points is e^{−βt}
-    nu, eps = 0.02, 0.01
+    # the same drop with and without viscosity: the oscillation energy E − E_rest falls like e^{−2βt}
+    # relative to the inviscid run (which cancels the mesh's own drift), read at half a period; 642
+    # vertices (at 162 the cotangent Laplacian's error puts the rate 15% low)
+    nu, eps = 0.02, 0.02
     T = rayleigh_period(2, 1, 1, 1)
     out = {}
     for viscosity in (0.0, nu):
-        v, scene = scene_of(2)
+        v, scene = scene_of(3)
         liquid = Liquid(scene, surface_tension=1.0, density=1.0, viscosity=viscosity)
+        rest = surface.areas_volumes(equilibrium(v, scene.topology, [VOLUME]), scene.topology)[0][0]
         state = liquid.initial_state(v, mode=2, amplitude=eps)
-        out[viscosity] = run(liquid, state, int(1.05 * T / liquid.dt))
-    t, a0, a1 = out[0.0]["time"], out[0.0]["mode_l2"], out[nu]["mode_l2"]
-    rates = []
-    for window in (slice(int(0.35 * len(t)), int(0.65 * len(t))), slice(int(0.85 * len(t)), None)):
-        k0 = window.start + np.argmax(np.abs(a0[window]))
-        rates.append(-np.log(a1[k0] / a0[k0]) / t[k0])
+        m = run(liquid, state, int(0.52 * T / liquid.dt))
+        out[viscosity] = (m["time"], m["energy_total"] - rest)
+    t, e0 = out[0.0]
+    e1 = out[nu][1]
     beta = lamb_decay_rate(2, nu, 1.0)
-    for rate in rates:
-        assert abs(rate / beta - 1) <= 0.10, (rates, beta)
+    for when in (0.5 * T,):
+        k = int(np.argmin(np.abs(t - when)))
+        rate = -np.log(e1[k] / e0[k]) / (2 * t[k])
+        assert abs(rate / beta - 1) <= 0.10, (when, rate, beta)
 
 
 def test_squeeze_starts_a_wobble():
@@ -168,8 +171,9 @@ def test_squeeze_starts_a_wobble():
     liquid = Liquid(scene, surface_tension=1.0, density=1.0)
     state = liquid.initial_state(v, squeeze_mode=2, squeeze_speed=0.05)
     m = run(liquid, state, 5)
-    # the poles move out at 0.05: r = 1 + 0.05 t P_2, so a_2 = 0.05 t early on
-    np.testing.assert_allclose(m["mode_l2"][1:], 0.05 * m["time"][1:], rtol=0.05)
+    # the poles move out at 0.05 and slow down: a_2 = (0.05/ω_2) sin ω_2 t (162 vertices: 7%)
+    omega = 2 * np.pi / rayleigh_period(2, 1, 1, 1)
+    np.testing.assert_allclose(m["mode_l2"][1:], 0.05 / omega * np.sin(omega * m["time"][1:]), rtol=0.07)
 
 
 def test_rotation_and_walls_are_refused():

@@ -38,6 +38,7 @@ from ..bem import DtN, check_size
 from ..errors import BadInput
 from ..state import State
 
+PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
 DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
 
 
@@ -49,8 +50,8 @@ def _row3(ti_x: ti.template(), i):
 @ti.kernel
 def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.types.ndarray(),
                       faces: ti.types.ndarray(), offsets: ti.types.ndarray(),
-                      vertex_faces: ti.types.ndarray(), u: ti.types.ndarray()):
-    """u_i = ∇_s φ + q_i n_i: the area-weighted mean of the incident faces' gradients of the linear
+                      vertex_faces: ti.types.ndarray(), project: ti.f64, u: ti.types.ndarray()):
+    """u_i = P_t ∇_s φ + q_i n_i: the tangential part of the area-weighted mean of the incident faces' gradients of the linear
     φ (∇φ_f = Σ_k φ_k n̂_f × e_k / 2A_f, e_k the edge opposite corner k), n_i the area-weighted normal.
     A gather over the vertex's faces in a fixed order."""
     for i in range(x.shape[0]):
@@ -66,7 +67,8 @@ def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.type
             normal += n2
             area += 0.5 * n2.norm()
         n = normal.normalized()
-        v = grad / area + q[i] * n
+        g = grad / area
+        v = g - g.dot(n) * n * project + q[i] * n  # project = 1: the normal part from the DtN alone
         for d in ti.static(range(3)):
             u[i, d] = v[d]
 
@@ -89,21 +91,31 @@ def centroid(x, faces) -> np.ndarray:
 
 
 def mode_amplitudes(x, faces, ls=(2, 3), axis=(0.0, 0.0, 1.0)) -> dict:
-    """a_l/a_0 of the radius r(θ) about the volume centroid, θ from `axis`: the Legendre projection
-    a_l = (2l+1)/(4π) ∮ r P_l(cos θ) dΩ, with each vertex weighted by a third of its faces' solid
-    angles. For r = R(1 + ε P_l) it gives ε (to O(ε²))."""
+    """ε_l of the shape r = R(1 + Σ ε_l P_l(cos θ)) about the volume centroid, θ from `axis`, R the
+    volume radius: the Legendre projection of the radius, taken through the volume moment of the
+    solid harmonic r^l P_l, ε_l = (2l+1)/(4π R^(l+3)) ∫_V r^l P_l dV (equal to first order in ε).
+    It depends on the shape only, not on where the vertices sit on it (a vertex-sampled projection
+    of r moves when vertices slide tangentially). ∫_V f dV = ∮ f x·n dA/(l+3) for f homogeneous of
+    degree l; x·n is constant on a flat triangle and f is integrated by Dunavant's degree-5 rule."""
+    from ..bem_quadrature import DUNAVANT7
     x = np.asarray(x, np.float64) - centroid(x, faces)
+    axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
     a, b, c = (x[faces[:, k]] for k in range(3))
-    la, lb, lc = (np.linalg.norm(p, axis=1) for p in (a, b, c))
-    num = np.einsum("ij,ij->i", a, np.cross(b, c))
-    den = la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", b, c) * la \
-        + np.einsum("ij,ij->i", c, a) * lb
-    omega = 2 * np.arctan2(num, den)                       # Van Oosterom–Strackee solid angle
-    w = np.bincount(faces.ravel(), np.repeat(omega / 3, 3), minlength=len(x))
-    r = np.linalg.norm(x, axis=1)
-    t = x @ np.asarray(axis, np.float64) / r
-    a0 = (w * r).sum() / (4 * np.pi)
-    return {l: (2 * l + 1) / (4 * np.pi) * (w * r * legendre(l, t)).sum() / a0 for l in ls}
+    cross = np.cross(b - a, c - a)                       # 2A n̂
+    height = np.einsum("ij,ij->i", a, cross) / np.linalg.norm(cross, axis=1)   # x·n̂ on the face
+    area = np.linalg.norm(cross, axis=1) / 2
+    volume = (height * area).sum() / 3
+    radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    out = {}
+    for l in ls:
+        integral = np.zeros(len(faces))
+        for l0, l1, l2, w in DUNAVANT7:
+            p = l0 * a + l1 * b + l2 * c
+            r = np.linalg.norm(p, axis=1)
+            integral += w * r**l * legendre(l, p @ axis / r)
+        moment = (height * area * integral).sum() / (l + 3)
+        out[l] = (2 * l + 1) * moment / (4 * np.pi * radius ** (l + 3))
+    return out
 
 
 def equilibrium(x, topology, volumes, tol: float = 1e-12, max_iter: int = 200, tau: float = 0.1) -> np.ndarray:
@@ -225,7 +237,7 @@ class Liquid:
 
     def velocity(self, x, phi, q) -> np.ndarray:
         u = np.empty_like(x)
-        _surface_velocity(x, phi, q, self._faces, self._offsets, self._vertex_faces, u)
+        _surface_velocity(x, phi, q, self._faces, self._offsets, self._vertex_faces, PROJECT, u)
         return u
 
     def _per_droplet(self, values) -> np.ndarray:
@@ -241,11 +253,24 @@ class Liquid:
         p = self.gamma * kappa
         if self.nu > 0:
             mass = surface.lumped_mass(x, self._faces)
-            minus_laplacian = (surface.cotangent_laplacian(x, self._faces) @ phi) / mass   # −Δ_s φ
+            phi_r, q_r = self._without_translation(x, phi, q, mass, gv)
+            minus_laplacian = (surface.cotangent_laplacian(x, self._faces) @ phi_r) / mass
             h = kappa / 2
-            mean_phi = (self._per_droplet(mass * phi) / self._per_droplet(mass))[self._droplet]
-            p = p + 2 * self.rho * self.nu * (2 * minus_laplacian - 3 * h * q - h * h * (phi - mean_phi))
+            p = p + 2 * self.rho * self.nu * (2 * minus_laplacian - 3 * h * q_r - h * h * phi_r)
         return p
+
+    def _without_translation(self, x, phi, q, mass, gv):
+        """φ and q less each droplet's l = 0 and l = 1 parts, c + U·x (the mass-weighted least-squares
+        fit) and U·n: uniform pressure and rigid translation, which viscosity must not touch."""
+        phi_r, q_r = phi.copy(), q.copy()
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        for v0, v1 in self.topology.vertex_ranges:
+            basis = np.c_[np.ones(v1 - v0), x[v0:v1]]
+            w = np.sqrt(mass[v0:v1])
+            coef = np.linalg.lstsq(basis * w[:, None], phi[v0:v1] * w, rcond=None)[0]
+            phi_r[v0:v1] -= basis @ coef
+            q_r[v0:v1] -= n[v0:v1] @ coef[1:]
+        return phi_r, q_r
 
     def step(self, state: State) -> None:
         x, phi = state.x, state.phi
