@@ -57,11 +57,6 @@ def test_mode_amplitudes_are_the_legendre_coefficients():
         assert abs(modes[5 - l]) < 1e-3, modes            # the other one sees nothing
 
 
-def test_rayleigh_period_l2_at_642():
-    period, T = measured_period(3, 2)
-    assert abs(period / T - 1) <= 0.011, period / T - 1
-
-
 def test_rayleigh_period_l3_at_642():
     period, T = measured_period(3, 3)
     assert abs(period / T - 1) <= 0.015, period / T - 1
@@ -81,18 +76,25 @@ def test_rayleigh_period_in_si_units():
 
 
 @pytest.fixture(scope="module")
-def five_periods():
-    """An inviscid l = 2 drop over 5 periods at 162 vertices (642 is in the bench: 950 steps)."""
-    v, scene = scene_of(2)
+def wobble():
+    """An inviscid l = 2 drop, ε = 0.03, over one period at 642 vertices (5 periods are in the bench)."""
+    v, scene = scene_of(3)
     liquid = Liquid(scene, surface_tension=1.0, density=1.0)
     rest_area = surface.areas_volumes(equilibrium(v, scene.topology, [VOLUME]), scene.topology)[0][0]
     state = liquid.initial_state(v, mode=2, amplitude=0.03)
-    m = run(liquid, state, int(5 * rayleigh_period(2, 1, 1, 1) / liquid.dt))
+    m = run(liquid, state, int(rayleigh_period(2, 1, 1, 1) / liquid.dt))
     return m, rest_area
 
 
-def test_energy_is_kept_over_five_periods(five_periods):
-    m, rest_area = five_periods
+def test_rayleigh_period_l2_at_642(wobble):
+    m, _ = wobble
+    T = rayleigh_period(2, 1.0, 1.0, 1.0)
+    period = 2 * half_period_turn(m["time"], m["mode_l2"])
+    assert abs(period / T - 1) <= 0.011, period / T - 1
+
+
+def test_energy_is_kept(wobble):
+    m, rest_area = wobble
     oscillation = m["energy_total"][0] - rest_area        # γ = 1
     drift = (m["energy_total"] - m["energy_total"][0]) / oscillation
     assert abs(drift[-1]) <= 0.02, drift[-1]
@@ -100,8 +102,8 @@ def test_energy_is_kept_over_five_periods(five_periods):
     assert m["kinetic_energy"].max() > 0.8 * oscillation  # it really oscillates
 
 
-def test_volume_is_kept_exactly(five_periods):
-    m, _ = five_periods
+def test_volume_is_kept_exactly(wobble):
+    m, _ = wobble
     assert np.abs(m["volume"] / VOLUME - 1).max() <= 1e-9
 
 
