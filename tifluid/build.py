@@ -124,6 +124,14 @@ def integrator(preset: Preset, scene_: Scene, state: State):
     """(integrator, start state): the preset's model over `scene_`. Physical models may replace the
     start (the liquid relaxes it to its discrete equilibrium before adding the shape mode)."""
     r, f, name = preset.run, preset.forces, preset.forces.model
+    for k, spec in enumerate(preset.droplet_specs()):
+        if any(spec.spin):
+            raise BadInput(f"{preset.source}: [[droplets]] {k} spin: a spinning drop cannot be represented "
+                           f"(potential flow carries no vorticity, and the other models have no inertia); "
+                           f"expected [0, 0, 0], got {spec.spin}")
+        if any(spec.velocity) and name != "liquid":
+            raise BadInput(f"{preset.source}: [[droplets]] {k} velocity: the {name} model has no inertia; "
+                           f"expected [0, 0, 0] (or [forces] model = \"liquid\"), got {spec.velocity}")
     if name == "paper":
         from .models.paper import PaperRelaxation
 

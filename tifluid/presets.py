@@ -92,6 +92,8 @@ class Droplet(Mesh):
     """One `[[droplets]]` entry: the [mesh] keys (defaults from [mesh]) plus where it starts."""
     center: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="where its centroid starts")
     velocity: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="initial velocity (models with inertia)")
+    spin: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9),
+                      doc="angular velocity in rad/s: refused, since potential flow carries no vorticity")
 
 
 @dataclass
@@ -328,7 +330,7 @@ def _droplets(preset: Preset, mesh: dict, entries) -> list:
         inherited = {key: v for key, v in mesh.items()
                      if key in ("kind", "radius", "perturb", "mode", "amplitude", *MESH_KINDS.get(kind, ()))}
         d = _section(Droplet, inherited | entry, where)
-        _check_mesh_keys(where, d, [key for key in entry if key not in ("center", "velocity")], preset.base_dir)
+        _check_mesh_keys(where, d, [key for key in entry if key not in ("center", "velocity", "spin")], preset.base_dir)
         out.append(d)
     return out
 
@@ -509,7 +511,7 @@ def dumps(preset: Preset) -> str:
     for section in SECTIONS:
         lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
     for d in preset.droplets or ():
-        used = ("kind", "radius", "perturb", "mode", "amplitude", "center", "velocity", *MESH_KINDS[d.kind])
+        used = ("kind", "radius", "perturb", "mode", "amplitude", "center", "velocity", "spin", *MESH_KINDS[d.kind])
         lines += ["", "[[droplets]]"] + [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(d).items() if k in used]
     return "\n".join(lines) + "\n"
 

@@ -57,7 +57,7 @@ def metrics_csv(rows) -> str:
     cols = columns(rows)
     writer.writerow(cols)
     for row in rows:
-        writer.writerow([repr(v) if isinstance(v, float) else ("" if v is None else v)
+        writer.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else ("" if v is None else v)
                          for v in (row.get(k, row.get("droplet", 0) if k == "droplet" else None) for k in cols)])
     return buf.getvalue()
 
