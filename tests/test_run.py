@@ -173,3 +173,84 @@ def test_resume_without_frames_cannot_rebuild_the_video(tmp_path, capsys):
                  "--set", "output.frames=false"])
     assert code == 2 and "frames = true" in capsys.readouterr().err
     assert not (tmp_path / "v").exists()
+
+
+def _checkpointed(tmp_path):
+    """An interrupted-looking run folder: a finished slow run's run.json with a fresh checkpoint."""
+    out = tmp_path / "ck"
+    preset = presets.load(str(HERE / "presets/slow.toml"), ["run.steps=60", "output.video=false"])
+    driver = runner.Driver(preset)
+    driver.advance(20)
+    book = {"rows": driver.rows(), "frames": 2}
+    assert runner.run(preset, out, progress=False).status == "done"
+    runner._checkpoint(out, driver, book)
+    driver.close()
+    return out, dict(np.load(out / "checkpoint.npz"))
+
+
+def _damaged(arrays, change):
+    a = dict(arrays)
+    change(a)
+    return a
+
+
+CHECKPOINT_DAMAGE = {
+    "random bytes": None,
+    "truncated": None,
+    "missing key": lambda a: a.pop("state.x"),
+    "object array": lambda a: a.update({"frames": np.array([{"a": 1}], dtype=object)}),
+    "wrong shape": lambda a: a.update({"state.x": a["state.x"][:-5]}),
+    "nan position": lambda a: a["state.x"].__setitem__((0, 0), np.nan),
+    "step past the end": lambda a: a.update({"state.step": np.int64(10**6)}),
+    "negative frames": lambda a: a.update({"frames": np.int64(-7)}),
+    "non-utf8 rows": lambda a: a.update({"rows": np.frombuffer(b"\xff\xfe\x00bad", np.uint8)}),
+    "bad csv rows": lambda a: a.update({"rows": np.frombuffer(b"step,volume\nx,y\n", np.uint8)}),
+    "faces out of range": lambda a: a.update({"faces": a["faces"] + 10**6}),
+}
+
+
+@pytest.mark.parametrize("damage", CHECKPOINT_DAMAGE)
+def test_a_damaged_checkpoint_is_bad_input(tmp_path, capsys, damage):
+    out, arrays = _checkpointed(tmp_path)
+    path = out / "checkpoint.npz"
+    if damage == "random bytes":
+        path.write_bytes(np.random.default_rng(0).bytes(4096))
+    elif damage == "truncated":
+        path.write_bytes(path.read_bytes()[:300])
+    else:
+        np.savez(path, **_damaged(arrays, CHECKPOINT_DAMAGE[damage]))
+    before = sorted(p.name for p in out.iterdir())
+    code = main(["run", str(HERE / "presets/slow.toml"), "--out", str(out), "--resume", "--quiet",
+                 "--set", "run.steps=60", "--set", "output.video=false"])
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "checkpoint" in err, err
+    assert "Traceback" not in err and sorted(p.name for p in out.iterdir()) == before
+
+
+def test_an_intact_checkpoint_resumes(tmp_path):
+    out, _ = _checkpointed(tmp_path)
+    assert main(["run", str(HERE / "presets/slow.toml"), "--out", str(out), "--resume", "--quiet",
+                 "--set", "run.steps=60", "--set", "output.video=false"]) == 0
+
+
+def test_sigint_stops_a_long_all_pairs_step_between_chunks(tmp_path):
+    """655362 vertices, direct: one step is about 4.3e11 pairs (a minute or more), chunked so that a
+    signal is honoured between chunks: exit 130 long before the step could have finished."""
+    out = tmp_path / "big"
+    proc = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "icosphere", "--out", str(out),
+                             "--set", "mesh.subdivisions=8", "--set", "forces.repulsion=\"direct\"",
+                             "--set", "output.frames=false", "--set", "output.video=false", "--steps", "3"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while not (out / "run.json").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)  # inside the first step's all-pairs loop
+    proc.send_signal(signal.SIGINT)
+    sent = time.time()
+    _, err = proc.communicate(timeout=120)
+    waited = time.time() - sent
+    assert proc.returncode == 130, err
+    assert "takes about" in err  # the long-step warning came first
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "interrupted" and record["step"] == 0
+    assert waited < 6, waited  # a whole step takes far longer than a chunk; see PAIRS_PER_CALL

@@ -16,6 +16,7 @@ import contextlib
 import io
 import os
 import sys
+import threading
 import tempfile
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
@@ -23,7 +24,7 @@ os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
 import taichi as ti  # noqa: E402
 
-from .errors import BadInput  # noqa: E402
+from .errors import BadInput, Interrupted  # noqa: E402
 
 _state: dict = {}
 
@@ -134,6 +135,28 @@ def _shut_down() -> None:
             ti.reset()
     except Exception:  # pragma: no cover - nothing useful to say at exit
         pass
+
+
+_stop = threading.Event()
+
+
+def request_stop() -> None:
+    """Ask long kernel loops (the paper's all-pairs and Barnes-Hut terms) to stop at their next chunk."""
+    _stop.set()
+
+
+def stop_requested() -> bool:
+    return _stop.is_set()
+
+
+def clear_stop() -> None:
+    _stop.clear()
+
+
+def check_stop() -> None:
+    """Raise Interrupted if a stop was requested: long loops call this between their chunks."""
+    if _stop.is_set():
+        raise Interrupted("interrupted inside a step")
 
 
 def current_arch() -> str | None:

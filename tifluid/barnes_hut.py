@@ -39,7 +39,7 @@ bit-identical.
 
 import numpy as np
 
-from tifluid._ti import ti
+from tifluid._ti import check_stop, ti
 
 MORTON_BITS = 21          # bits per axis: 3 * 21 = 63-bit keys
 DIRECT_MAX = 8            # an accepted cell of at most this many points is summed directly instead
@@ -172,9 +172,9 @@ def _near_field(spos: ti.template(), p, a, b):
 def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), end: ti.template(),
               skip: ti.template(), com: ti.template(), bmax2: ti.template(), quad: ti.template(),
               octu: ti.template(), out: ti.template(),
-              n: ti.i32, n_nodes: ti.i32, theta2: ti.f64, kg2: ti.f64):
+              k0: ti.i32, k1: ti.i32, n_nodes: ti.i32, theta2: ti.f64, kg2: ti.f64):
     t2 = ti.cast(theta2, spos.dtype)
-    for k in range(n):  # sorted order: neighbouring threads walk similar paths
+    for k in range(k0, k1):  # sorted order: neighbouring threads walk similar paths
         p = spos[k]
         f = ti.Vector.zero(spos.dtype, 3)
         node = 0
@@ -195,6 +195,9 @@ def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), en
 
 
 # ------------------------------------------------------------------------------------------ the class
+
+TARGETS_PER_CALL = 1 << 19  # about a second of traversal at most on 2 cores
+
 
 class BarnesHutRepulsion:
     """R_i = kg2 sum_j (p_i - p_j)/|p_i - p_j|^2 for n points in O(n log n); see the module docstring.
@@ -258,8 +261,10 @@ class BarnesHutRepulsion:
         if pos.shape != (self.n,) or out.shape != (self.n,):
             raise ValueError(f"pos and out must have shape ({self.n},), got {pos.shape} and {out.shape}")
         self.build(pos)
-        _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.quad,
-                  self.octu, out, self.n, self.n_nodes, self.theta ** 2, kg2)
+        for k0 in range(0, self.n, TARGETS_PER_CALL):  # chunks: a pending signal waits no longer
+            check_stop()
+            _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.quad,
+                      self.octu, out, k0, min(self.n, k0 + TARGETS_PER_CALL), self.n_nodes, self.theta ** 2, kg2)
 
     def close(self) -> None:
         for tree in (self._points_tree, self._nodes_tree):

@@ -6,6 +6,7 @@ Adding a mesh kind touches GENERATORS (and presets.MESH_KINDS); adding a model t
 from __future__ import annotations
 
 import os
+import sys
 
 import numpy as np
 
@@ -83,8 +84,32 @@ def scene(preset: Preset):
     colliders = ()
     if preset.forces.model == "paper":
         colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
+        _check_fits(preset, parts, colliders[0].half)
     x = np.concatenate([v for v, _ in parts])
     return Scene(topology, droplets, colliders), State(x)
+
+
+def _check_fits(preset: Preset, parts, half) -> None:
+    """The paper's clamp squashes a droplet that does not fit its box flat: refuse it instead."""
+    for k, (v, _) in enumerate(parts):
+        extent = np.abs(v).max(axis=0)
+        if (extent > half).any():
+            spec = preset.droplet_specs()[k]
+            raise BadInput(f"{preset.source}: [mesh] radius = {spec.radius:g}: droplet {k} reaches "
+                           f"{float(extent.max()):.3g} from the centre, outside the [run] box "
+                           f"{' x '.join(f'{2 * h:g}' for h in half)}; expected a droplet inside the box "
+                           "(a smaller radius or a larger box)")
+
+
+def largest_radius(preset: Preset) -> float:
+    """The largest [mesh] radius whose droplets still fit the paper's box (extent scales with radius)."""
+    specs, half = preset.droplet_specs(), np.asarray(preset.run.box) / 2
+    worst = np.inf
+    for k, spec in enumerate(specs):
+        v, _ = droplet_mesh(preset, spec, k)
+        c = np.asarray(spec.center)
+        worst = min(worst, spec.radius * float(np.min((half - np.abs(c)) / np.maximum(np.abs(v - c).max(axis=0), 1e-12))))
+    return worst
 
 
 def constants(preset: Preset, vertices, faces) -> model.Constants:
@@ -115,6 +140,16 @@ def scene_constants(preset: Preset, scene_: Scene, state: State) -> model.Consta
     return model.Constants(first.kg, first.ke, first.maxdisp, np.concatenate([c.edge_inv_ke for c in per_droplet]))
 
 
+PAIRS_PER_SECOND = 4e9  # the direct kernel on this project's 2-core machine, measured generously
+
+
+def _warn_long_step(n: int, kind: str) -> None:
+    seconds = n * n / PAIRS_PER_SECOND
+    if kind == "direct" and seconds > 10:
+        print(f"tifluid: warning: one step of the direct all-pairs repulsion at {n} vertices takes about "
+              f"{seconds:.0f} s here; [forces] repulsion = \"auto\" (Barnes-Hut) is far faster", file=sys.stderr)
+
+
 def repulsion(preset: Preset, n: int) -> str:
     kind = preset.forces.repulsion
     return ("barnes-hut" if n >= BARNES_HUT_FROM else "direct") if kind == "auto" else kind
@@ -136,6 +171,7 @@ def integrator(preset: Preset, scene_: Scene, state: State):
         from .models.paper import PaperRelaxation
 
         c = scene_constants(preset, scene_, state)
+        _warn_long_step(len(state.x), repulsion(preset, len(state.x)))
         return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch, repulsion=repulsion(preset, len(state.x)),
                                theta=f.theta, threads=r.threads or None), state
     from . import _ti

@@ -111,7 +111,8 @@ class Forces:
                        doc="physical models: mesh upkeep (tangential smoothing, or isotropic remeshing too)")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
-    repulsion: str = spec("direct", choices=("direct", "barnes-hut", "auto"))
+    repulsion: str = spec("auto", choices=("direct", "barnes-hut", "auto"),
+                          doc="auto: direct below 6000 vertices, Barnes-Hut from there")
     theta: float = spec(0.5, range=(0.0, 0.95), doc="Barnes-Hut opening angle (0: exact)")
 
 

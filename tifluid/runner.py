@@ -20,9 +20,9 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, _ti, build, fileio, metrics
+from . import __version__, _ti, build, fileio, meshes, metrics
 from .driver import Driver
-from .errors import BadInput, Diverged
+from .errors import BadInput, Diverged, Interrupted
 from .presets import Preset
 from .state import State
 
@@ -79,9 +79,13 @@ def versions() -> dict:
 
 @contextmanager
 def stop_on_signals(flag: dict):
-    """SIGINT/SIGTERM set flag["signal"] instead of killing the run mid-file."""
+    """SIGINT/SIGTERM set flag["signal"] instead of killing the run mid-file, and ask a long step
+    to stop at its next chunk (it then raises Interrupted, the state still at the last whole step)."""
     def handler(signum, _frame):
         flag["signal"] = signum
+        _ti.request_stop()
+
+    _ti.clear_stop()
 
     if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
         yield
@@ -200,7 +204,12 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
                 first = timings["first_step_s"] is None  # alone: it pays for compiling the kernels
                 stop = state.step + 1 if first else _next_stop(preset, state.step, chunk, limit, dt)
                 before, t = state.step, time.perf_counter()
-                driver.advance(stop - state.step)
+                try:
+                    driver.advance(stop - state.step)
+                except Interrupted:  # a signal inside a long step: the state is the last whole step's
+                    state = driver.state
+                    _checkpoint(out, driver, book)
+                    break
                 state = driver.state
                 elapsed = time.perf_counter() - t
                 if first:
@@ -284,9 +293,8 @@ def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
 def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     """Continue from checkpoint.npz; the preset must be the one the run started with."""
     import json
-    from dataclasses import replace
 
-    from .topology import Topology
+    from .scene import Droplet
 
     try:
         before = json.loads((out / "run.json").read_text())["preset"]
@@ -294,19 +302,91 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
         raise BadInput(f"{out}/run.json: missing or unreadable; cannot --resume") from None
     if before != preset.to_dict():
         raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
-    with np.load(out / "checkpoint.npz") as ck:
-        state = State.from_arrays({k[len("state."):]: ck[k] for k in ck.files if k.startswith("state.")})
-        ranges = lambda key: tuple(map(tuple, ck[key].tolist()))
-        topology = Topology(ck["faces"], ranges("vertex_ranges"), ranges("face_ranges"), tuple(ck["ids"].tolist()))
-        volumes, previous, frames = ck["volumes"].tolist(), ck["previous"], int(ck["frames"])
-        text = ck["rows"].tobytes().decode()
-    droplets = tuple(replace(d, volume=v) for d, v in zip(driver.scene.droplets, volumes))
-    if topology.faces.shape == driver.scene.topology.faces.shape and np.array_equal(topology.faces,
-                                                                                   driver.scene.topology.faces):
-        driver.load(state)
-    else:
-        driver.set_scene(driver.scene.with_topology(topology, droplets), state)
-    driver.previous, book["frames"], book["rows"] = previous, frames, read_metrics_csv(text)
+    ck = _read_checkpoint(out / "checkpoint.npz", preset, driver)
+    topology = ck["topology"]
+    if np.array_equal(topology.faces, driver.scene.topology.faces):
+        driver.load(ck["state"])
+    else:  # remeshed or merged since the start
+        droplets = tuple(Droplet(i, v) for i, v in zip(topology.ids, ck["volumes"]))
+        driver.set_scene(driver.scene.with_topology(topology, droplets), ck["state"])
+    driver.previous, book["frames"], book["rows"] = ck["previous"], ck["frames"], ck["rows"]
+
+
+CHECKPOINT_BYTES = 1 << 31
+
+
+def _read_checkpoint(path: Path, preset: Preset, driver: Driver) -> dict:
+    """checkpoint.npz read as untrusted input: every field checked against the preset and against
+    the topology it stores (a remesh or merge legitimately changes the vertex count). Anything
+    wrong is one BadInput line naming the file and the field."""
+    from .topology import Topology
+
+    def bad(field: str, expected: str):
+        raise BadInput(f"{path}: {field}: expected {expected}; the checkpoint is damaged (run without --resume)")
+
+    try:
+        fileio.check_regular_file(path, CHECKPOINT_BYTES, "a checkpoint")
+        with np.load(path, allow_pickle=False) as npz:
+            ck = {k: npz[k] for k in npz.files}
+    except BadInput:
+        raise
+    except Exception as exc:  # not a zip, truncated, an object array (pickle refused), ...
+        raise BadInput(f"{path}: not a readable checkpoint ({type(exc).__name__}); run without --resume") from None
+    need = ("faces", "vertex_ranges", "face_ranges", "ids", "volumes", "previous", "frames", "rows",
+            "state.x", "state.step", "state.time")
+    for key in need:
+        if key not in ck:
+            bad(key, "present")
+        if ck[key].dtype.kind not in "iufb":
+            bad(key, "a numeric array")
+    faces, vr, fr = ck["faces"], ck["vertex_ranges"], ck["face_ranges"]
+    if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu" or not len(faces):
+        bad("faces", "an (F, 3) integer array")
+    if vr.ndim != 2 or vr.shape[1] != 2 or fr.shape != vr.shape or ck["ids"].shape != (len(vr),) \
+            or ck["volumes"].shape != (len(vr),) or not len(vr):
+        bad("vertex_ranges", "one (start, stop) pair per droplet, with its face range, id and volume")
+    n = int(vr[-1, 1])
+    contiguous = lambda r, total: r[0, 0] == 0 and r[-1, 1] == total and (r[1:, 0] == r[:-1, 1]).all() \
+        and (r[:, 1] > r[:, 0]).all()
+    if not contiguous(vr, n) or not contiguous(fr, len(faces)) or faces.min() < 0 or faces.max() >= n:
+        bad("vertex_ranges", "contiguous droplet ranges that cover every vertex and face")
+    x = ck["state.x"]
+    if x.shape != (n, 3) or not np.isfinite(x).all():
+        bad("state.x", f"({n}, 3) finite positions")
+    for key in ("state.v",):
+        if key in ck and (ck[key].shape != (n, 3) or not np.isfinite(ck[key]).all()):
+            bad(key, f"({n}, 3) finite values")
+    if "state.phi" in ck and (ck["state.phi"].shape != (n,) or not np.isfinite(ck["state.phi"]).all()):
+        bad("state.phi", f"({n},) finite values")
+    step, frames, t = ck["state.step"], ck["frames"], ck["state.time"]
+    if step.shape != () or step.dtype.kind not in "iu" or not 0 <= int(step) < driver.limit:
+        bad("state.step", f"an integer in [0, {driver.limit}) for this preset")
+    if frames.shape != () or frames.dtype.kind not in "iu" or not 0 <= int(frames) <= int(step):
+        bad("frames", f"an integer in [0, {int(step)}]")
+    if t.shape != () or not np.isfinite(t) or t < 0:
+        bad("state.time", "a finite time >= 0")
+    if not (np.isfinite(ck["volumes"]).all() and (ck["volumes"] > 0).all()):
+        bad("volumes", "positive droplet volumes")
+    if ck["previous"].shape != (n, 3) or not np.isfinite(ck["previous"]).all():
+        bad("previous", f"({n}, 3) finite positions")
+    try:
+        rows = read_metrics_csv(ck["rows"].astype(np.uint8).tobytes().decode("utf-8"))
+    except (UnicodeDecodeError, ValueError, TypeError, KeyError):
+        bad("rows", "metrics.csv text")
+    if not rows or any(r.get("step") is None or not 0 <= r["step"] <= int(step) for r in rows):
+        bad("rows", f"metric rows of steps 0..{int(step)}")
+    try:
+        topology = Topology(faces.astype(np.int32), tuple(map(tuple, vr.tolist())), tuple(map(tuple, fr.tolist())),
+                            tuple(int(i) for i in ck["ids"]))
+        if preset.forces.model == "paper" and topology.n_vertices != driver.scene.topology.n_vertices:
+            bad("faces", f"the preset's mesh of {driver.scene.topology.n_vertices} vertices (the paper's model "
+                         "never changes its topology)")
+        meshes.validate(x[vr[0, 0]:vr[0, 1]], faces[fr[0, 0]:fr[0, 1]] - vr[0, 0], source=f"{path}: faces")
+    except BadInput:
+        raise
+    state = State.from_arrays({k[len("state."):]: v for k, v in ck.items() if k.startswith("state.")})
+    return {"state": state, "topology": topology, "volumes": ck["volumes"].tolist(), "previous": ck["previous"],
+            "frames": int(frames), "rows": rows}
 
 
 class _NoProgress:

@@ -18,7 +18,7 @@ bit-exact results depend on.
 import numpy as np
 
 from . import meshes
-from ._ti import DTYPES, Pool, init, ti
+from ._ti import DTYPES, Pool, check_stop, init, ti
 from .arguments import check_simulation_args
 from .errors import BadInput, Diverged
 from .scene import BoxClamp
@@ -74,14 +74,38 @@ def move_capped(pos: ti.template(), disp: ti.template(), maxdisp: ti.f64, half_b
             pos[i] = ti.max(-half, ti.min(half, p))
 
 
+@ti.kernel
+def repel_rows(pos: ti.template(), disp: ti.template(), kg2: ti.f64, eps2: ti.f64, i0: ti.i32, i1: ti.i32):
+    # repel_all_pairs for the rows i0 <= i < i1 only: the same sums, bit for bit, in chunks
+    k, e = ti.cast(kg2, pos.dtype), ti.cast(eps2, pos.dtype)
+    for i in range(i0, i1):
+        p, acc = pos[i], ti.Vector.zero(pos.dtype, 3)
+        for j in range(pos.shape[0]):
+            d = p - pos[j]
+            acc += d * (1 / (d.dot(d) + e))
+        disp[i] = k * acc
+
+
+PAIRS_PER_CALL = 1 << 31  # about half a second of all-pairs work on 2 cores: a signal waits no longer
+
+
 class DirectRepulsion:
-    """Force term: all-pairs repulsion, exactly the paper's O(N²) loop. Initialises the buffer."""
+    """Force term: all-pairs repulsion, exactly the paper's O(N²) loop. Initialises the buffer.
+    Above PAIRS_PER_CALL pairs it runs in row chunks, and a pending SIGINT/SIGTERM stops it between
+    them (Interrupted, before any vertex has moved)."""
 
     def __init__(self, eps2: float):
         self.eps2 = eps2
 
     def compute(self, pos, out, kg2: float) -> None:
-        repel_all_pairs(pos, out, kg2, self.eps2)
+        n = pos.shape[0]
+        if n * n <= PAIRS_PER_CALL:
+            repel_all_pairs(pos, out, kg2, self.eps2)
+            return
+        rows = max(1, PAIRS_PER_CALL // n)
+        for i0 in range(0, n, rows):
+            check_stop()
+            repel_rows(pos, out, kg2, self.eps2, i0, min(n, i0 + rows))
 
     def close(self) -> None:
         pass

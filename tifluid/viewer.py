@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import fileio, presets, runner
+from . import build, fileio, presets, runner
 from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
@@ -240,7 +240,12 @@ def vertex_normals(vertices, faces) -> np.ndarray:
 def slider_specs(viewer: Viewer) -> dict:
     """name -> (min, max, step) of the sliders the preset's force mode has."""
     if viewer.param_names() == tuple(NORMALISED_SLIDERS):
-        return dict(NORMALISED_SLIDERS)
+        specs = dict(NORMALISED_SLIDERS)
+        if viewer.preset.forces.model == "paper":  # the paper's droplet must fit its clamping box
+            lo, hi, step = specs["radius"]
+            fits = build.largest_radius(viewer.preset) // step * step
+            specs["radius"] = (lo, max(lo, min(hi, fits)), step)
+        return specs
     specs = {}
     for name in RAW_SLIDERS:  # raw constants have no natural scale: 1/100 of the value up to 4x it
         step = 10.0 ** math.floor(math.log10(viewer.param(name) / 100))
