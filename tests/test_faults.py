@@ -21,7 +21,7 @@ from tifluid.cli import main
 from tifluid.errors import BadInput
 
 FAST = ["--set", "mesh.level=2", "--set", "render.width=48", "--set", "render.height=48", "--quiet"]
-LONG = ["--steps", "100000", "--set", "output.frames=false", "--set", "output.video=false", "--quiet"]
+LONG = ["--steps", "10000000", "--set", "output.frames=false", "--set", "output.video=false", "--quiet"]
 
 
 def temporaries(folder: Path) -> list:

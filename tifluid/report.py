@@ -494,6 +494,7 @@ def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True)
     if out.exists() and not out.is_dir():
         raise BadInput(f"{out}: exists and is not a folder; expected an output folder")
     with fileio.lock_folder(out):  # one tifluid writer per folder; BadInput naming the holder's pid
+        fileio.remove_stale_temps(out)  # left by a killed report: a report always rewrites its folder
         return _write_report(settings, members, out, overrides, progress)
 
 
