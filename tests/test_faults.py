@@ -244,16 +244,17 @@ def test_the_lock_is_free_again_after_release(tmp_path):
 
 def test_two_runs_into_one_folder(tmp_path):
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), *LONG],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), *LONG,
+                              "--set", "run.checkpoint_every=500"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
     deadline = time.time() + 120
-    while not (out / "run.json").exists() and time.time() < deadline:
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline:  # it is stepping
         time.sleep(0.05)
     second = subprocess.run([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), "--overwrite",
                              "--quiet"], capture_output=True, text=True, timeout=120)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
-    assert second.returncode == 2
+    assert second.returncode == 2, second.stderr
     assert second.stderr == f"tifluid: error: {out}: busy: another tifluid run (pid {first.pid}) is writing here\n"
     assert first.returncode == 130 and err.count("\n") == 1, err
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
