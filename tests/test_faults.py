@@ -21,7 +21,7 @@ from tifluid.cli import main
 from tifluid.errors import BadInput
 
 FAST = ["--set", "mesh.level=2", "--set", "render.width=48", "--set", "render.height=48", "--quiet"]
-LONG = ["--steps", "100000", "--set", "output.frames=false", "--set", "output.video=false", "--quiet"]
+LONG = ["--steps", "10000000", "--set", "output.frames=false", "--set", "output.video=false", "--quiet"]
 
 
 def temporaries(folder: Path) -> list:
@@ -244,16 +244,17 @@ def test_the_lock_is_free_again_after_release(tmp_path):
 
 def test_two_runs_into_one_folder(tmp_path):
     out = tmp_path / "out"
-    first = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), *LONG],
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    first = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), *LONG,
+                              "--set", "run.checkpoint_every=500"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                             text=True)
     deadline = time.time() + 120
-    while not (out / "run.json").exists() and time.time() < deadline:
+    while not (out / "checkpoint.npz").exists() and time.time() < deadline:  # it is stepping
         time.sleep(0.05)
     second = subprocess.run([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), "--overwrite",
                              "--quiet"], capture_output=True, text=True, timeout=120)
     first.send_signal(signal.SIGINT)
     _, err = first.communicate(timeout=120)
-    assert second.returncode == 2
+    assert second.returncode == 2, second.stderr
     assert second.stderr == f"tifluid: error: {out}: busy: another tifluid run (pid {first.pid}) is writing here\n"
     assert first.returncode == 130 and err.count("\n") == 1, err
     assert json.loads((out / "run.json").read_text())["status"] == "interrupted"
@@ -265,13 +266,28 @@ def test_two_runs_into_one_folder(tmp_path):
 
 # Without the start-up handlers, a sweep of SIGINT from 0.1 s to 1.85 s (36 launches) gave one
 # KeyboardInterrupt traceback and one ignored signal (the run went on); SIGTERM killed with -15.
-@pytest.mark.parametrize("signum, after", [(signal.SIGINT, t) for t in (0.1, 0.15, 0.2, 0.25, 0.3, 0.4, 0.6, 0.8, 1.2)]
-                         + [(signal.SIGTERM, t) for t in (0.2, 0.3, 0.8)],
+def _handlers_installed(pid: int, timeout: float = 30.0) -> None:
+    """Wait until tifluid's main has installed its handlers: the process catches SIGTERM (Python
+    itself only catches SIGINT). Before that, Python is still starting (site, encodings) and a
+    signal gets Python's default behaviour, which no program can change."""
+    deadline = time.time() + timeout
+    while time.time() < deadline:
+        status = Path(f"/proc/{pid}/status").read_text()
+        caught = int(next(l.split()[1] for l in status.splitlines() if l.startswith("SigCgt:")), 16)
+        if caught >> (signal.SIGTERM - 1) & 1:
+            return
+        time.sleep(0.002)
+
+
+@pytest.mark.parametrize("signum, after", [(signal.SIGINT, t) for t in (0.0, 0.05, 0.1, 0.15, 0.2, 0.3, 0.5, 0.7, 1.1)]
+                         + [(signal.SIGTERM, t) for t in (0.0, 0.1, 0.7)],
                          ids=lambda x: getattr(x, "name", str(x)))
 def test_a_signal_during_start_up(signum, after, tmp_path):
+    """`after` counts from main's first line: the imports of Taichi, numpy and trimesh follow."""
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "tifluid", "run", "paper", "--out", str(out), *LONG],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _handlers_installed(proc.pid)
     time.sleep(after)
     proc.send_signal(signum)
     _, err = proc.communicate(timeout=120)
