@@ -1,5 +1,6 @@
 """Fuzzing the preset loader and the CLI: random bytes and random nested TOML are a Preset or one
 BadInput line with exit code 2, never a traceback, a hang or a file written."""
+import re
 import datetime
 import json
 import math
@@ -81,7 +82,8 @@ def cli_exits_2_with_one_line(capsys, data, command="run", overrides=()):
         code = main(args)
         stdout, stderr = capsys.readouterr()
         assert code == 2, stderr
-        assert stdout == "" and stderr.count("\n") == 1 and stderr.startswith("tifluid: error: "), stderr
+        # one prefix: "tifluid: error:", or for a bad argument "tifluid run: error:" (argparse's habit)
+        assert stdout == "" and stderr.count("\n") == 1 and re.match(r"tifluid( \w+)?: error: ", stderr), stderr
         assert "Traceback" not in stderr and not out.exists()
 
 

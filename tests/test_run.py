@@ -223,7 +223,7 @@ def test_a_damaged_checkpoint_is_bad_input(tmp_path, capsys, damage):
     code = main(["run", str(HERE / "presets/slow.toml"), "--out", str(out), "--resume", "--quiet",
                  "--set", "run.steps=60", "--set", "output.video=false"])
     err = capsys.readouterr().err
-    assert code == 2 and len(err.strip().splitlines()) == 1 and "checkpoint" in err, err
+    assert code == 2 and len(err.strip().splitlines()) == 1 and "checkpoint.npz" in err, err
     assert "Traceback" not in err and sorted(p.name for p in out.iterdir()) == before
 
 

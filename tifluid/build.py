@@ -76,6 +76,8 @@ def _check_memory(n: int, where: str) -> None:
 
 def scene(preset: Preset):
     """(Scene, State) at step 0: every droplet in one Topology, the colliders, the positions."""
+    if preset.run.start:
+        return _saved_scene(preset)
     specs = preset.droplet_specs()
     parts = [droplet_mesh(preset, spec, k) for k, spec in enumerate(specs)]
     topology = Topology.join([(f, len(v)) for v, f in parts])
@@ -87,6 +89,17 @@ def scene(preset: Preset):
         _check_fits(preset, parts, colliders[0].half)
     x = np.concatenate([v for v, _ in parts])
     return Scene(topology, droplets, colliders), State(x)
+
+
+def _saved_scene(preset: Preset):
+    """The scene and state a `[run] start` file holds (a poked drop saved by the viewer), at step 0."""
+    from . import checkpoint
+
+    saved = checkpoint.read(os.path.join(preset.base_dir, preset.run.start))
+    state = saved["state"]
+    state.step, state.time = 0, 0.0
+    colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),) if preset.forces.model == "paper" else ()
+    return Scene(saved["topology"], saved["droplets"], colliders), state
 
 
 def _check_fits(preset: Preset, parts, half) -> None:
@@ -186,6 +199,8 @@ def integrator(preset: Preset, scene_: Scene, state: State):
     fl, spec = preset.fluid, preset.droplet_specs()[0]
     liquid = Liquid(scene_, dtype=_ti.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
                     viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter)
+    if state.phi is not None:  # a saved state: it is its own start
+        return liquid, state
     return liquid, liquid.initial_state(state.x, mode=spec.mode, amplitude=spec.amplitude,
                                         squeeze_mode=fl.squeeze_mode, squeeze_speed=fl.squeeze_speed)
 

@@ -141,6 +141,7 @@ class Run:
     arch: str = spec("cpu", choices=("cpu", "gpu"))
     box: list = spec([8.0, 8.0, 8.0], range=(1e-9, 1e12), doc="W, H, D of the clamping box, centred")
     threads: int = spec(0, range=(0, 1024), doc="CPU threads (0: all)")
+    start: str = spec("", doc="start from this state file (tifluid view saves one), relative to the preset")
     checkpoint_every: int = spec(0, range=(0, 10**8), doc="save the state every k steps for --resume (0: never)")
 
 
@@ -201,7 +202,7 @@ class Preset:
             values = dataclasses.asdict(getattr(self, section))
             words = {f.name: f.metadata["auto"] for f in dataclasses.fields(SECTIONS[section])}
             out[section] = {k: (words[k] if v is None else v) for k, v in values.items()}
-        for section, key in (("mesh", "path"), ("render", "environment")):  # files relative to the preset
+        for section, key in (("mesh", "path"), ("render", "environment"), ("run", "start")):  # files relative to the preset
             if out[section][key]:
                 out[section][key] = str(Path(self.base_dir, out[section][key]).resolve())
         if self.droplets is not None:
@@ -312,6 +313,7 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
         preset.droplets = _droplets(preset, data["mesh"] if isinstance(data.get("mesh"), dict) else {},
                                     data["droplets"])
     _check_render(preset)
+    _check_start(preset)
     return preset
 
 
@@ -347,6 +349,14 @@ def default_name(source: str) -> str:
 
 
 MAX_SAMPLES = 1 << 26  # width·height·ssaa²: 64 M samples is about 1.5 GB of frame buffers
+
+
+def _check_start(preset: Preset) -> None:
+    if preset.run.start:
+        path = Path(preset.base_dir, preset.run.start)
+        if not path.exists():
+            raise BadInput(f"{preset.source}: [run] start: expected a state file saved by tifluid view, not found: {path}")
+        _regular(path, 1 << 31, "a state file", f"{preset.source}: [run] start")
 
 
 def _check_render(preset: Preset) -> None:

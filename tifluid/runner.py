@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, _ti, build, fileio, meshes, metrics
+from . import __version__, _ti, build, checkpoint, fileio, metrics
 from .driver import Driver
 from .errors import BadInput, Diverged, Interrupted
 from .presets import Preset
@@ -281,20 +281,13 @@ def _finish(out, driver, book, record, status, timings, started) -> None:
 
 def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
     """The whole state (every field), the topology it lives on, and the run's bookkeeping."""
-    top, buf = driver.scene.topology, io.BytesIO()
-    arrays = {f"state.{k}": v for k, v in driver.state.arrays().items()}
-    np.savez(buf, **arrays, faces=top.faces, vertex_ranges=np.asarray(top.vertex_ranges),
-             face_ranges=np.asarray(top.face_ranges), ids=np.asarray(top.ids),
-             volumes=np.asarray([d.volume for d in driver.scene.droplets]), previous=driver.previous,
-             frames=book["frames"], rows=np.frombuffer(metrics_csv(book["rows"]).encode(), dtype=np.uint8))
-    fileio.write_bytes(out / "checkpoint.npz", buf.getvalue())
+    checkpoint.save(out / "checkpoint.npz", driver.scene, driver.state, previous=driver.previous,
+                    frames=book["frames"], rows=metrics_csv(book["rows"]))
 
 
 def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     """Continue from checkpoint.npz; the preset must be the one the run started with."""
     import json
-
-    from .scene import Droplet
 
     try:
         before = json.loads((out / "run.json").read_text())["preset"]
@@ -302,91 +295,22 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
         raise BadInput(f"{out}/run.json: missing or unreadable; cannot --resume") from None
     if before != preset.to_dict():
         raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
-    ck = _read_checkpoint(out / "checkpoint.npz", preset, driver)
-    topology = ck["topology"]
-    if np.array_equal(topology.faces, driver.scene.topology.faces):
+    ck = checkpoint.read(out / "checkpoint.npz", max_step=driver.limit - 1)
+    if preset.forces.model == "paper" and ck["topology"].n_vertices != driver.scene.topology.n_vertices:
+        raise BadInput(f"{out / 'checkpoint.npz'}: faces: expected the preset's mesh of "
+                       f"{driver.scene.topology.n_vertices} vertices (the paper's model never remeshes)")
+    if np.array_equal(ck["topology"].faces, driver.scene.topology.faces):
         driver.load(ck["state"])
     else:  # remeshed or merged since the start
-        droplets = tuple(Droplet(i, v) for i, v in zip(topology.ids, ck["volumes"]))
-        driver.set_scene(driver.scene.with_topology(topology, droplets), ck["state"])
-    driver.previous, book["frames"], book["rows"] = ck["previous"], ck["frames"], ck["rows"]
-
-
-CHECKPOINT_BYTES = 1 << 31
-
-
-def _read_checkpoint(path: Path, preset: Preset, driver: Driver) -> dict:
-    """checkpoint.npz read as untrusted input: every field checked against the preset and against
-    the topology it stores (a remesh or merge legitimately changes the vertex count). Anything
-    wrong is one BadInput line naming the file and the field."""
-    from .topology import Topology
-
-    def bad(field: str, expected: str):
-        raise BadInput(f"{path}: {field}: expected {expected}; the checkpoint is damaged (run without --resume)")
-
+        driver.set_scene(driver.scene.with_topology(ck["topology"], ck["droplets"]), ck["state"])
     try:
-        fileio.check_regular_file(path, CHECKPOINT_BYTES, "a checkpoint")
-        with np.load(path, allow_pickle=False) as npz:
-            ck = {k: npz[k] for k in npz.files}
-    except BadInput:
-        raise
-    except Exception as exc:  # not a zip, truncated, an object array (pickle refused), ...
-        raise BadInput(f"{path}: not a readable checkpoint ({type(exc).__name__}); run without --resume") from None
-    need = ("faces", "vertex_ranges", "face_ranges", "ids", "volumes", "previous", "frames", "rows",
-            "state.x", "state.step", "state.time")
-    for key in need:
-        if key not in ck:
-            bad(key, "present")
-        if ck[key].dtype.kind not in "iufb":
-            bad(key, "a numeric array")
-    faces, vr, fr = ck["faces"], ck["vertex_ranges"], ck["face_ranges"]
-    if faces.ndim != 2 or faces.shape[1] != 3 or faces.dtype.kind not in "iu" or not len(faces):
-        bad("faces", "an (F, 3) integer array")
-    if vr.ndim != 2 or vr.shape[1] != 2 or fr.shape != vr.shape or ck["ids"].shape != (len(vr),) \
-            or ck["volumes"].shape != (len(vr),) or not len(vr):
-        bad("vertex_ranges", "one (start, stop) pair per droplet, with its face range, id and volume")
-    n = int(vr[-1, 1])
-    contiguous = lambda r, total: r[0, 0] == 0 and r[-1, 1] == total and (r[1:, 0] == r[:-1, 1]).all() \
-        and (r[:, 1] > r[:, 0]).all()
-    if not contiguous(vr, n) or not contiguous(fr, len(faces)) or faces.min() < 0 or faces.max() >= n:
-        bad("vertex_ranges", "contiguous droplet ranges that cover every vertex and face")
-    x = ck["state.x"]
-    if x.shape != (n, 3) or not np.isfinite(x).all():
-        bad("state.x", f"({n}, 3) finite positions")
-    for key in ("state.v",):
-        if key in ck and (ck[key].shape != (n, 3) or not np.isfinite(ck[key]).all()):
-            bad(key, f"({n}, 3) finite values")
-    if "state.phi" in ck and (ck["state.phi"].shape != (n,) or not np.isfinite(ck["state.phi"]).all()):
-        bad("state.phi", f"({n},) finite values")
-    step, frames, t = ck["state.step"], ck["frames"], ck["state.time"]
-    if step.shape != () or step.dtype.kind not in "iu" or not 0 <= int(step) < driver.limit:
-        bad("state.step", f"an integer in [0, {driver.limit}) for this preset")
-    if frames.shape != () or frames.dtype.kind not in "iu" or not 0 <= int(frames) <= int(step):
-        bad("frames", f"an integer in [0, {int(step)}]")
-    if t.shape != () or not np.isfinite(t) or t < 0:
-        bad("state.time", "a finite time >= 0")
-    if not (np.isfinite(ck["volumes"]).all() and (ck["volumes"] > 0).all()):
-        bad("volumes", "positive droplet volumes")
-    if ck["previous"].shape != (n, 3) or not np.isfinite(ck["previous"]).all():
-        bad("previous", f"({n}, 3) finite positions")
-    try:
-        rows = read_metrics_csv(ck["rows"].astype(np.uint8).tobytes().decode("utf-8"))
-    except (UnicodeDecodeError, ValueError, TypeError, KeyError):
-        bad("rows", "metrics.csv text")
-    if not rows or any(r.get("step") is None or not 0 <= r["step"] <= int(step) for r in rows):
-        bad("rows", f"metric rows of steps 0..{int(step)}")
-    try:
-        topology = Topology(faces.astype(np.int32), tuple(map(tuple, vr.tolist())), tuple(map(tuple, fr.tolist())),
-                            tuple(int(i) for i in ck["ids"]))
-        if preset.forces.model == "paper" and topology.n_vertices != driver.scene.topology.n_vertices:
-            bad("faces", f"the preset's mesh of {driver.scene.topology.n_vertices} vertices (the paper's model "
-                         "never changes its topology)")
-        meshes.validate(x[vr[0, 0]:vr[0, 1]], faces[fr[0, 0]:fr[0, 1]] - vr[0, 0], source=f"{path}: faces")
-    except BadInput:
-        raise
-    state = State.from_arrays({k[len("state."):]: v for k, v in ck.items() if k.startswith("state.")})
-    return {"state": state, "topology": topology, "volumes": ck["volumes"].tolist(), "previous": ck["previous"],
-            "frames": int(frames), "rows": rows}
+        rows = read_metrics_csv(ck["rows"])
+    except (ValueError, TypeError, KeyError):
+        rows = None
+    if not rows or any(r.get("step") is None or not 0 <= r["step"] <= ck["state"].step for r in rows):
+        raise BadInput(f"{out / 'checkpoint.npz'}: rows: expected metric rows of steps 0..{ck['state'].step}; "
+                       "the file is damaged (start without it)")
+    driver.previous, book["frames"], book["rows"] = ck["previous"], ck["frames"], rows
 
 
 class _NoProgress:

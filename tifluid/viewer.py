@@ -40,7 +40,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import build, fileio, presets, runner
+from . import build, checkpoint, fileio, presets, runner
 from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
@@ -78,12 +78,19 @@ class Viewer:
         self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
         self.style = runner.render_style(self.preset)
         self.paused = self.poked = False
+        self.realtime, self._clock = 0.0, None
         self.diverged: str | None = None
         self.frame = 0
         self.metrics = self.measure()
 
     def advance(self) -> np.ndarray:
         """One frame: a step (unless paused), the image, and every few frames the metrics."""
+        now = time.perf_counter()
+        if self.frame % METRICS_EVERY == 0:  # simulated seconds per wall second, over the last frames
+            t, wall = self.driver.state.time, now
+            if self._clock:
+                self.realtime = (t - self._clock[0]) / max(wall - self._clock[1], 1e-9)
+            self._clock = (t, wall)
         if not (self.paused or self.diverged):
             try:
                 self.driver.advance(1)
@@ -155,14 +162,23 @@ class Viewer:
         return getattr(f, name)
 
     def poke(self) -> None:
-        """A random smooth bump: every vertex moves along its normal by a Gaussian of its distance
-        to a random vertex, up to a third of the radius, in or out."""
-        v = self.driver.state.x
+        """A random smooth bump, a Gaussian of the distance to a random vertex. Relaxations: every
+        vertex moves along its normal, up to a third of the radius, in or out. The liquid: the bump
+        is a velocity impulse (added to φ), whose peak surface speed is about R·ω₂, so the drop wobbles."""
+        state = self.driver.state
+        v = state.x
         size = float(np.linalg.norm(v - v.mean(axis=0), axis=1).mean())
         centre = v[self.rng.integers(len(v))]
-        height = self.rng.choice((-1.0, 1.0)) * self.rng.uniform(0.15, 0.33) * size
-        bump = height * np.exp(-((v - centre) ** 2).sum(axis=1) / (2 * (0.4 * size) ** 2))
-        self._load(v + vertex_normals(v, self.faces) * bump[:, None], step=self.driver.state.step)
+        sign = self.rng.choice((-1.0, 1.0))
+        bump = np.exp(-((v - centre) ** 2).sum(axis=1) / (2 * (0.4 * size) ** 2))
+        if state.phi is not None:
+            f = self.preset.fluid
+            omega2 = math.sqrt(8 * f.surface_tension / (f.density * size**3))  # Rayleigh's l = 2
+            state.phi = state.phi + sign * self.rng.uniform(0.1, 0.2) * size**2 * omega2 * bump
+            self.driver.load(state)
+        else:
+            height = sign * self.rng.uniform(0.15, 0.33) * size
+            self._load(v + vertex_normals(v, self.faces) * (height * bump)[:, None], step=state.step)
         self.poked = True
         self.metrics = self.measure()
 
@@ -200,14 +216,21 @@ class Viewer:
         return p
 
     def save(self) -> Path:
+        """view-NNN.toml: the live settings. After a poke, also view-NNN.npz, the current state, which
+        the preset names as its start: `tifluid run` then continues from the poked drop."""
         taken = [int(m.group(1)) for f in self.out.glob("view-*.toml")
                  if (m := re.fullmatch(r"view-(\d+)\.toml", f.name))]
         path = self.out / f"view-{max(taken, default=0) + 1:03d}.toml"
-        fileio.write_text(path, presets.dumps(self.saved_preset(path.stem)))
+        preset = self.saved_preset(path.stem)
+        if self.poked:
+            checkpoint.save(path.with_suffix(".npz"), self.driver.scene, self.driver.state)
+            preset.run.start, preset.run.steps = path.with_suffix(".npz").name, self.preset.run.steps
+            preset.base_dir = str(self.out)
+        fileio.write_text(path, presets.dumps(preset))
         print(f"tifluid view: saved {path} (step {self.driver.state.step})", file=sys.stderr)
         if self.poked:
-            print("tifluid view: warning: the droplet was poked since the last reset; the saved preset "
-                  "reproduces the run without the poke", file=sys.stderr)
+            print(f"tifluid view: the poked state is its start ({path.with_suffix('.npz').name}): "
+                  "`tifluid run` continues from it", file=sys.stderr)
         if self.diverged:
             print("tifluid view: warning: the simulation diverged; `tifluid run` will too", file=sys.stderr)
         return path
@@ -384,7 +407,8 @@ class Window:
             self.fps, self.clock = METRICS_EVERY / (now - self.clock), now
         m, r = v.metrics, v.preset.render
         flags = ["PAUSED"] * v.paused + ["poked"] * v.poked + ["DIVERGED (r)"] * bool(v.diverged)
-        lines = [f"step {v.driver.state.step}   {self.fps:.0f} fps", f"pole ratio {m['pole_ratio']:.4f}",
+        clock = f"   t = {v.driver.state.time:.3f} s, {v.realtime:.2f}x real time" if v.driver.state.time else ""
+        lines = [f"step {v.driver.state.step}   {self.fps:.0f} fps" + clock, f"pole ratio {m['pole_ratio']:.4f}",
                  f"sphericity {m['sphericity']:.5f}", r.shading + " + wireframe" * r.wireframe]
         lines += ["  ".join(flags)] * bool(flags) + ["", "space pause  r reset", "p poke  c shade  w wire",
                                                      "s save  o save+command", "drag orbit  wheel zoom"]
