@@ -23,5 +23,14 @@ class Diverged(TifluidError):
         self.step = step
 
 
+class TopologyError(Diverged):
+    """A merge or split that cannot go on: it would make a handle, leave a mesh that is not closed
+    and watertight with Euler characteristic 2, or one that passes through itself. Like a
+    divergence, it stops the run with exit 3, keeping what was written."""
+
+    def __init__(self, message: str, step: int | None = None):
+        super().__init__(message, -1 if step is None else step)
+
+
 class Interrupted(TifluidError):
     exit_code = 130
