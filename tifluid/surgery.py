@@ -264,19 +264,21 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
     pieces = (local - cutter).decompose()
     if len(pieces) != 2 or any(p.genus() != 0 for p in pieces):
         raise TopologyError(f"droplet {drop.id}: cutting the neck gave {len(pieces)} pieces, not two drops")
+    cut = [from_manifold(p) for p in pieces]
+    # each old vertex belongs to the piece that kept it (the cut keeps every vertex outside the slab)
+    owner = np.argmin([cKDTree(pv).query((v - origin) @ rot.T)[0] for pv, _ in cut], axis=0)
     remeshed_pieces = []
-    for p in pieces:
-        pv, pf = from_manifold(p)
+    for k, (pv, pf) in enumerate(cut):
         pv, pf = remeshed(pv @ rot + origin, pf, target_edge, iterations)
-        remeshed_pieces.append((pv, pf, meshes.signed_volume(pv, pf)))
+        remeshed_pieces.append((pv, pf, meshes.signed_volume(pv, pf), owner == k))
     remeshed_pieces.sort(key=lambda p: -p[2])
     mesh_total = sum(p[2] for p in remeshed_pieces)
     v0, v1 = topology.vertex_ranges[d]
     fresh = max(max(topology.ids), max(o.id for o in droplets)) + 1
     new = []
-    for k, (pv, pf, vol) in enumerate(remeshed_pieces):
+    for k, (pv, pf, vol, own) in enumerate(remeshed_pieces):
         piece = replace(drop, id=drop.id if k == 0 else fresh, volume=drop.volume * vol / mesh_total)
-        new.append((pv, pf, piece, _closest(v, np.arange(v0, v1), pv)))
+        new.append((pv, pf, piece, _closest(v[own], np.arange(v0, v1)[own], pv)))
     parts = [new[0] if k == d else k for k in range(topology.n_droplets)] + [new[1]]
     x_new, top, drops, maps = _assembled(x, topology, droplets, parts)
     event = {"kind": "split", "id": drop.id, "ids": [p[2].id for p in new], "volume": drop.volume,
