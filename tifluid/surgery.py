@@ -115,17 +115,25 @@ def contacts(x, topology: Topology, gap: float) -> list:
     return out
 
 
+def _gap(A, B, guess: float) -> float:
+    """The distance between two solids' surfaces, 0 if they cross. manifold3d's min_gap looks at
+    pairs within its search length, so it grows from `guess` rather than starting large."""
+    search = max(guess, 1e-9)
+    while (gap := A.min_gap(B, search)) >= search:
+        search *= 4
+    return gap
+
+
 def _brought_together(va, fa, vb, fb, wa: float, wb: float, depth: float, tries: int = 8):
     """Both drops moved along their line of centres, keeping the mass-weighted centre, until they
     overlap by about `depth`; unchanged if they overlap already. Returns (va, vb, distance moved)."""
     ca, cb = solid_moments(va, fa)[1], solid_moments(vb, fb)[1]
     n = (cb - ca) / np.linalg.norm(cb - ca)
     A, B = to_manifold(va, fa), to_manifold(vb, fb)
-    span = float(np.linalg.norm(cb - ca)) + np.ptp(va, axis=0).max() + np.ptp(vb, axis=0).max()
     moved = 0.0
     for _ in range(tries):
-        gap = A.translate(tuple(n * moved * wb / (wa + wb))).min_gap(
-            B.translate(tuple(-n * moved * wa / (wa + wb))), span)
+        gap = _gap(A.translate(tuple(n * moved * wb / (wa + wb))), B.translate(tuple(-n * moved * wa / (wa + wb))),
+                   depth)
         if gap == 0:
             break
         moved += gap + (depth if moved == 0 else 0.0)
@@ -158,16 +166,17 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
     (x_new, topology_new, droplets_new, mapping, event).
 
     Drops that do not touch yet are first moved together, mass-weighted along the line of
-    centres, until they overlap by `overlap` (default target_edge / 2): a deep overlap loses its
-    lens in the union. The union (manifold3d) must be one genus-0 solid, else TopologyError (two
-    contacts make a handle). It is remeshed to about `target_edge`. The merged droplet takes
+    centres, until they overlap by `overlap` (default target_edge / 4): a deep overlap loses its
+    lens in the union (equal unit drops, edge 0.15: -0.26% after union and remesh at overlap
+    0.03, -0.33% at 0.075, -0.66% at 0.15). The union (manifold3d) must be one genus-0 solid,
+    else TopologyError (two contacts make a handle). It is remeshed to about `target_edge`. The merged droplet takes
     a's place in the order, the lower id, the summed target volume and the volume-weighted mean
     velocity."""
     x = np.asarray(x, np.float64)
     a, b = sorted((int(a), int(b)))
     da, db = droplets[a], droplets[b]
     (va, fa), (vb, fb) = topology.droplet_mesh(a, x), topology.droplet_mesh(b, x)
-    depth = target_edge / 2 if overlap is None else float(overlap)
+    depth = target_edge / 4 if overlap is None else float(overlap)
     va, vb, moved = _brought_together(va, fa, vb, fb, da.volume, db.volume, depth)
     union = to_manifold(va, fa) + to_manifold(vb, fb)
     pieces = len(union.decompose())
