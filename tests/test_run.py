@@ -107,18 +107,19 @@ def test_sigint_then_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch, 
     whole, cut = tmp_path / "whole", tmp_path / "cut"
     assert runner.run(presets.load(preset), whole, progress=False).status == "done"
 
-    step = solver.Simulation.step
+    step, sent = solver.Simulation.step, []
 
-    def interrupt_at_step_137(self, n=1):
+    def interrupt_at_step_137(self, n=1):  # the runner steps in chunks between outputs
         step(self, n)
-        if self.step_count == 137:
+        if self.step_count >= 137 and not sent:
+            sent.append(self.step_count)
             os.kill(os.getpid(), signal.SIGINT)
 
     monkeypatch.setattr(solver.Simulation, "step", interrupt_at_step_137)
     assert main(["run", preset, "--out", str(cut), "--quiet"]) == 130
     monkeypatch.setattr(solver.Simulation, "step", step)
     record = json.loads((cut / "run.json").read_text())
-    assert record["status"] == "interrupted" and record["step"] == 137
+    assert record["status"] == "interrupted" and record["step"] == sent[0]  # at the end of that step
     for f in (cut / "frames").glob("*.png"):
         iio.imread(f)  # every frame on disk is whole
     assert not list(cut.rglob(".*tmp*"))

@@ -7,6 +7,7 @@ before use, and anything wrong is one BadInput line naming the file and the fiel
 from __future__ import annotations
 
 import io
+import json
 from pathlib import Path
 
 import numpy as np
@@ -21,13 +22,13 @@ MAX_BYTES = 1 << 31
 SCENE_KEYS = ("faces", "vertex_ranges", "face_ranges", "ids", "volumes", "state.x", "state.step", "state.time")
 
 
-def save(path, scene, state, previous=None, frames: int = 0, rows: str = "") -> None:
+def save(path, scene, state, previous=None, frames: int = 0, rows: str = "", events: str = "[]") -> None:
     top, buf = scene.topology, io.BytesIO()
     np.savez(buf, **{f"state.{k}": v for k, v in state.arrays().items()}, faces=top.faces,
              vertex_ranges=np.asarray(top.vertex_ranges), face_ranges=np.asarray(top.face_ranges),
              ids=np.asarray(top.ids), volumes=np.asarray([d.volume for d in scene.droplets]),
              previous=state.x if previous is None else previous, frames=np.int64(frames),
-             rows=np.frombuffer(rows.encode(), dtype=np.uint8))
+             rows=np.frombuffer(rows.encode(), dtype=np.uint8), events=np.frombuffer(events.encode(), dtype=np.uint8))
     fileio.write_bytes(path, buf.getvalue())
 
 
@@ -77,6 +78,12 @@ def read(path, max_step: int | None = None) -> dict:
         rows = ck["rows"].astype(np.uint8).tobytes().decode("utf-8")
     except UnicodeDecodeError:
         bad("rows", "metrics.csv text (UTF-8)")
+    try:
+        events = json.loads(ck["events"].astype(np.uint8).tobytes().decode("utf-8")) if "events" in ck else []
+    except ValueError:
+        bad("events", "JSON text")
+    if not isinstance(events, list) or not all(isinstance(e, dict) for e in events):
+        bad("events", "a JSON list of merge and split records")
     topology = Topology(faces.astype(np.int32), _pairs(vr), _pairs(fr), tuple(int(i) for i in ids))
     for d in range(topology.n_droplets):  # each droplet a valid closed mesh (or a wall's open cap)
         v, f = topology.droplet_mesh(d, ck["state.x"])
@@ -84,7 +91,7 @@ def read(path, max_step: int | None = None) -> dict:
             meshes.validate(v, f, source=f"{path}: faces of droplet {d}")
     state = State.from_arrays({k[len("state."):]: v for k, v in ck.items() if k.startswith("state.")})
     return {"topology": topology, "droplets": tuple(Droplet(i, float(v)) for i, v in zip(topology.ids, volumes)),
-            "state": state, "previous": ck["previous"], "frames": int(frames), "rows": rows}
+            "state": state, "previous": ck["previous"], "frames": int(frames), "rows": rows, "events": events}
 
 
 def _contiguous(r, total: int) -> bool:

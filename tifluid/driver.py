@@ -1,10 +1,14 @@
 """Driver: a preset built into a Scene, a State and an integrator, stepping; what `run`,
-`report` and `view` share. It measures per-droplet metric rows; it writes nothing."""
+`report` and `view` share. It measures per-droplet metric rows, and between steps changes the
+topology when droplets touch (merge) or a liquid neck thins (split). It writes nothing."""
 from __future__ import annotations
 
 import numpy as np
 
 from . import build, meshes, metrics
+
+
+SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
 
 
 class Driver:
@@ -17,6 +21,9 @@ class Driver:
         self.limit = build.step_limit(preset, self.integrator)  # the run's last step
         self.previous = state.x.copy()  # positions at the last recorded row (for max_displacement)
         self._parts = None
+        self.events: list = []  # merges and splits: step, time, ids, volumes
+        self._necks: dict = {}  # droplet -> thinnest neck radius at the last look
+        self._split_from = 0
 
     @property
     def faces(self) -> np.ndarray:
@@ -29,8 +36,40 @@ class Driver:
             return
         for _ in range(n):
             self.integrator.step(self.state)
+            if self.topology_changes():
+                break  # a new scene: the caller records it before stepping on
             if self.converged:
                 break
+
+    def topology_changes(self) -> bool:
+        """Merge the first touching pair, else split the first thin neck (physical models)."""
+        from . import surgery
+
+        f, top = self.preset.forces, self.scene.topology
+        if f.model == "paper" or not (f.merge or f.split):
+            return False
+        edge = float(meshes.edge_lengths(self.state.x, top.faces).mean())
+        change = None
+        if f.merge and top.n_droplets > 1:
+            pairs = surgery.contacts(self.state.x, top, f.merge_gap * edge)
+            if pairs:
+                change = surgery.merge(self.state.x, top, self.scene.droplets, *pairs[0], target_edge=edge)
+        if change is None and f.split and f.model == "liquid" and self.state.step >= self._split_from:
+            thin = surgery.necks(self.state.x, top, f.split_radius * edge)
+            before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
+            # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
+            pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)]
+            if pinching:
+                change = surgery.split(self.state.x, top, self.scene.droplets, pinching[0], target_edge=edge)
+        if change is None:
+            return False
+        x, topology, droplets, mapping, event = change
+        self._necks = {}
+        if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
+            self._split_from = self.state.step + SPLIT_AFTER_MERGE
+        self.events.append({"step": self.state.step, "time": self.state.time} | event)
+        self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
+        return True
 
     def load(self, state) -> None:
         """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""
@@ -68,7 +107,8 @@ class Driver:
             row = metrics.shape_metrics(x[span], f, prev, e)
             if not same:
                 row["max_displacement"] = float("nan")  # the vertices are new: no move to measure
-            row |= {"step": self.state.step, "droplet": self.scene.topology.ids[d]}
+            row |= {"step": self.state.step, "droplet": self.scene.topology.ids[d],
+                    "droplet_count": self.scene.topology.n_droplets}
             out.append(row | {k: (v[d] if isinstance(v, (list, tuple, np.ndarray)) else v) for k, v in extra.items()})
         self.previous = x.copy()
         return out

@@ -109,6 +109,10 @@ class Forces:
     maxdisp: float = spec(0.05, range=(1e-12, 1e12), doc="raw: largest move per step")
     upkeep: str = spec("smooth", choices=("off", "smooth", "remesh"),
                        doc="physical models: mesh upkeep (tangential smoothing, or isotropic remeshing too)")
+    merge: bool = spec(True, doc="physical models: droplets that touch become one (the paper's repel)")
+    merge_gap: float = spec(0.25, range=(0.0, 10.0), doc="merge when surfaces come this close, in mean edge lengths")
+    split: bool = spec(True, doc="liquid: a neck thinner than split_radius is cut and both sides capped")
+    split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
     repulsion: str = spec("auto", choices=("direct", "barnes-hut", "auto"),

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import csv
 import io
+import json
 import os
 import platform
 import signal
@@ -275,20 +276,28 @@ def _finish(out, driver, book, record, status, timings, started) -> None:
             fileio.write_json(out / "run.json", record)
         raise
     timings["total_s"] = time.perf_counter() - started
-    record.update(status=status, step=driver.state.step, frames=book["frames"], timings=timings)
+    record.update(status=status, step=driver.state.step, frames=book["frames"], timings=timings,
+                  events=_plain(driver.events))
     fileio.write_json(out / "run.json", record)
+
+
+def _plain(value):
+    """numpy scalars and arrays inside events as JSON numbers and lists."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
     """The whole state (every field), the topology it lives on, and the run's bookkeeping."""
     checkpoint.save(out / "checkpoint.npz", driver.scene, driver.state, previous=driver.previous,
-                    frames=book["frames"], rows=metrics_csv(book["rows"]))
+                    frames=book["frames"], rows=metrics_csv(book["rows"]), events=json.dumps(_plain(driver.events)))
 
 
 def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     """Continue from checkpoint.npz; the preset must be the one the run started with."""
-    import json
-
     try:
         before = json.loads((out / "run.json").read_text())["preset"]
     except (OSError, ValueError, KeyError):
@@ -310,7 +319,7 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     if not rows or any(r.get("step") is None or not 0 <= r["step"] <= ck["state"].step for r in rows):
         raise BadInput(f"{out / 'checkpoint.npz'}: rows: expected metric rows of steps 0..{ck['state'].step}; "
                        "the file is damaged (start without it)")
-    driver.previous, book["frames"], book["rows"] = ck["previous"], ck["frames"], rows
+    driver.previous, book["frames"], book["rows"], driver.events = ck["previous"], ck["frames"], rows, ck["events"]
 
 
 class _NoProgress:
