@@ -16,7 +16,11 @@ EMPTY = (np.zeros((0, 3)), np.zeros((0, 3), np.int32))
 
 @pytest.fixture(scope="module")
 def r64():
+    """A 64x64 renderer whose glass traces one ray a pixel: these tests compare pixels with single
+    rays traced in numpy; adaptive anti-aliasing (on by default) has tests of its own below."""
     with Renderer(64, 64) as r:
+        r.render(*meshes.icosphere(1), shading="glass")
+        r._glass.adaptive = False
         yield r
 
 
@@ -103,8 +107,15 @@ def pixel_rays(cam, w, h, s=1):
 
 def check_inverted(image, ids, backdrop):
     """Centre row: the drop shows the right (blue) half on its left and the left (red) half on its right;
-    every pixel no primary ray of the drop reached is the backdrop, exactly."""
-    outside = (ids < 0)
+    every pixel no primary ray of the drop reached is the backdrop, exactly (but for the ring next to
+    the silhouette, which adaptive anti-aliasing blends with the drop)."""
+    hit = ids >= 0
+    near = hit.copy()
+    near[1:] |= hit[:-1]
+    near[:-1] |= hit[1:]
+    near[:, 1:] |= hit[:, :-1]
+    near[:, :-1] |= hit[:, 1:]
+    outside = ~near
     assert np.array_equal(image[outside], backdrop[outside])
     row = image.shape[0] // 2
     xs = np.nonzero(ids[row] >= 0)[0]
@@ -333,6 +344,50 @@ def test_unreadable_environment(tmp_path):
         render(*sphere(1), width=32, height=32, shading="glass", backdrop="image", environment=str(bad))
 
 
-def test_benchmark_rows():
-    rows = glass.benchmark([("icosphere(1)", *meshes.icosphere(1))], size=32, repeat=2, warmup=1)
-    assert rows[0]["triangles"] == 80 and rows[0]["ms_per_frame"] > 0 and rows[0]["size"] == "32x32"
+def test_the_bench_measures_what_a_run_renders():
+    """`tifluid bench`'s glass rows use the settings a run's frames get: the Renderer's glass
+    defaults (adaptive anti-aliasing on), refining the same pixels."""
+    v, f = meshes.octasphere(2)
+    (row,) = glass.benchmark([("octasphere(2)", v, f)], size=48, repeat=1, warmup=0)
+    with Renderer(48, 48) as r:
+        r.render(v, f, shading="glass")
+        assert row["adaptive"] is r._glass.adaptive is True and row["ssaa"] == r.ssaa == 1
+    assert row["triangles"] == len(f) and row["size"] == "48x48"
+
+
+def speckles(image, step=48):
+    """Pixels brighter or darker than both neighbours along a row or a column by `step` (of 255)."""
+    b = image.astype(int).mean(-1)
+    c, up, down, left, right = b[1:-1, 1:-1], b[:-2, 1:-1], b[2:, 1:-1], b[1:-1, :-2], b[1:-1, 2:]
+    def extreme(a, z):
+        return ((c - a > step) & (c - z > step)) | ((a - c > step) & (z - c > step))
+    return int((extreme(left, right) | extreme(up, down)).sum())
+
+
+@pytest.fixture(scope="module")
+def checker_drop():
+    """The paper's drop over the checker at 160x160: one sample a pixel, adaptive, and 4x4 (16 rays a pixel)."""
+    v, f = meshes.normalised(*meshes.octasphere(3), 1.0)
+    cam = Camera.framing(v, margin=1.35)
+    out = {}
+    for key, ssaa, adaptive in (("plain", 1, False), ("adaptive", 1, True), ("reference", 4, False)):
+        with glass.Glass(160, 160, ssaa=ssaa, adaptive=adaptive) as g:
+            out[key] = g.render(v, f, cam)
+            if adaptive:
+                out["share"] = g.refined_share()
+    return out
+
+
+def test_adaptive_anti_aliasing_removes_the_speckles(checker_drop):
+    plain, adaptive, ref = (checker_drop[k].astype(int) for k in ("plain", "adaptive", "reference"))
+    # the reference keeps some: real detail finer than a pixel; what counts is the excess over it
+    stray_plain, stray_adaptive = speckles(plain) - speckles(ref), speckles(adaptive) - speckles(ref)
+    assert stray_plain > 100 and stray_adaptive < 0.35 * stray_plain
+    assert np.abs(adaptive - ref).mean() < 0.8 * np.abs(plain - ref).mean()
+    changed = np.abs(adaptive - plain).max(-1) > 0
+    assert changed.mean() <= checker_drop["share"] + 1e-9  # only refined pixels change
+
+
+def test_adaptive_anti_aliasing_refines_few_pixels(checker_drop):
+    """The cost: a few percent of the pixels get 9 rays (8 new), so a frame costs well under 2x."""
+    assert 0.005 < checker_drop["share"] < 0.08

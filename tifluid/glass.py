@@ -14,6 +14,11 @@ A deterministic Whitted tracer in Taichi kernels, one short function per stage:
    (`closest`), Fresnel's split at the surface (`fresnel`, Snell's law, total internal reflection),
    Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop` (a ray that
    leaves a convex drop is not even traced: it cannot meet the drop again).
+4. `refine` (adaptive anti-aliasing, on by default): a pixel on the silhouette (hit next to miss)
+   or differing from a neighbour by more than CONTRAST (in display brightness) is traced again
+   with REFINE x REFINE samples on a regular grid. That removes the single-sample speckles of
+   the checker refracted near the rim and smooths the silhouette, on the few percent of
+   pixels that need it, instead of ssaa 2's four rays for every pixel.
 
 The backdrop is the only light, so no pixel is brighter than the backdrop's brightest colour.
 Colours are linear inside the kernels; tint and the environment image are display (sRGB) values.
@@ -55,6 +60,8 @@ CHECKER_COLOURS = (_to_linear((0.92, 0.92, 0.88)), _to_linear((0.16, 0.19, 0.25)
 SPLIT_COLOURS = (_to_linear((0.90, 0.12, 0.10)), _to_linear((0.10, 0.22, 0.90)))   # left, right
 ZENITH, HORIZON = _to_linear((0.28, 0.48, 0.82)), _to_linear((0.86, 0.91, 0.97))
 GROUND_NEAR, GROUND_FAR = _to_linear((0.48, 0.43, 0.36)), _to_linear((0.20, 0.17, 0.14))
+REFINE = 3            # an adaptive pixel gets REFINE x REFINE samples
+CONTRAST = 0.12       # neighbours this far apart in sqrt(linear) brightness (about display space) refine
 PROGRESS_SAMPLES = 2_000_000   # `progress=None` shows a bar from this many samples (about 1 s on 2 cores)
 
 # Per-frame constants in one small f32 field, like the rasteriser's uniforms.
@@ -163,6 +170,8 @@ class _Scene:
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
         self.ids = ti.field(ti.i32)
         fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.ids)
+        self.lin = ti.Vector.field(3, ti.f32)          # each pixel's first-pass colour (linear), for `refine`
+        fb.dense(ti.ij, (height, width)).place(self.lin)
         self.lut = ti.field(ti.i32)
         fb.dense(ti.i, LUT_SIZE).place(self.lut)
         self.tree = fb.finalize()
@@ -517,12 +526,25 @@ def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(
 
 
 @ti.func
-def primary(s: ti.template(), px, py):
-    """The direction through the centre of ssaa sample (px, py): the rasteriser's projection inverted."""
-    sw, sh = ti.static(float(s.width * s.ssaa), float(s.height * s.ssaa))
-    ndc_x = (px + 0.5) / sw * 2.0 - 1.0
-    ndc_y = 1.0 - (py + 0.5) / sh * 2.0                # row 0 at the top
+def through(s: ti.template(), fx, fy):
+    """The direction through the image point (fx, fy) in pixels (0, 0: the top left corner): the
+    rasteriser's projection inverted."""
+    ndc_x = fx / s.width * 2.0 - 1.0
+    ndc_y = 1.0 - fy / s.height * 2.0                # row 0 at the top
     return unit(vec3_at(s.u, U_FWD) + ndc_x * vec3_at(s.u, U_RIGHT) + ndc_y * vec3_at(s.u, U_UP))
+
+
+@ti.func
+def primary(s: ti.template(), px, py):
+    """The direction through the centre of ssaa sample (px, py)."""
+    return through(s, (px + 0.5) / s.ssaa, (py + 0.5) / s.ssaa)
+
+
+@ti.func
+def display(s: ti.template(), c, out: ti.template(), y, x):
+    q = ti.math.clamp(c, 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
+    for ch in ti.static(range(3)):
+        out[(y * s.width + x) * 3 + ch] = ti.u8(s.lut[ti.i32(q[ch])])
 
 
 @ti.kernel
@@ -537,9 +559,58 @@ def trace(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u
             light = radiance(s, img, vec3_at(s.u, U_EYE), primary(s, px, py), mode, bounces)
             s.ids[py, px] = light.face
             c += light.colour
-        q = ti.math.clamp(c * (1.0 / (ss * ss)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
-        for ch in ti.static(range(3)):
-            out[(y * s.width + x) * 3 + ch] = ti.u8(s.lut[ti.i32(q[ch])])
+        s.lin[y, x] = c * (1.0 / (ss * ss))
+        display(s, s.lin[y, x], out, y, x)
+
+
+@ti.func
+def needs_refining(s: ti.template(), y, x) -> ti.i32:
+    """On the silhouette (the drop hit here, missed next door), or a speckle: brighter or darker
+    than both neighbours along a row or a column by more than CONTRAST (a detail thinner than a
+    pixel, which one sample catches or misses by chance). Plain edges between two areas are not
+    refined: they are steps, not speckles."""
+    ss = ti.static(s.ssaa)
+    here = s.ids[y * ss, x * ss] >= 0
+    bright = ti.sqrt(ti.max(s.lin[y, x], 0.0))
+    flag = 0
+    for k in ti.static(range(2)):
+        dy, dx = ti.static((0, 1)[k]), ti.static((1, 0)[k])
+        ay, ax, by, bx = y - dy, x - dx, y + dy, x + dx
+        if 0 <= ay and 0 <= ax and by < s.height and bx < s.width:
+            if (s.ids[ay * ss, ax * ss] >= 0) != here or (s.ids[by * ss, bx * ss] >= 0) != here:
+                flag = 1
+            da = bright - ti.sqrt(ti.max(s.lin[ay, ax], 0.0))
+            db = bright - ti.sqrt(ti.max(s.lin[by, bx], 0.0))
+            if ((da > CONTRAST) & (db > CONTRAST)).any() or ((da < -CONTRAST) & (db < -CONTRAST)).any():
+                flag = 1
+    return flag
+
+
+@ti.kernel
+def refine(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1),
+           y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
+    """Rows y0..y1 again: each pixel `needs_refining` picks becomes the mean of REFINE x REFINE rays
+    on a regular grid over it (the first pass's colours are only read, so the order is free)."""
+    n = ti.static(REFINE)
+    for y, x in ti.ndrange((y0, y1), s.width):
+        if needs_refining(s, y, x):
+            c = ti.math.vec3(0.0)
+            for sy, sx in ti.ndrange(n, n):
+                if ti.static(s.ssaa == 1 and n % 2 == 1) and sy == n // 2 and sx == n // 2:
+                    c += s.lin[y, x]  # the pixel's centre: the first pass traced this very ray
+                else:
+                    d = through(s, x + (sx + 0.5) / n, y + (sy + 0.5) / n)
+                    c += radiance(s, img, vec3_at(s.u, U_EYE), d, mode, bounces).colour
+            display(s, c * (1.0 / (n * n)), out, y, x)
+
+
+@ti.kernel
+def refined_share(s: ti.template()) -> ti.f32:
+    """The share of pixels `refine` traces again (for tests and the bench)."""
+    count = 0
+    for y, x in ti.ndrange(s.height, s.width):
+        count += needs_refining(s, y, x)
+    return count / (s.width * s.height)
 
 
 @ti.kernel
@@ -577,10 +648,11 @@ class Glass:
     """A ray tracer of one image size; keeps its BVH between frames and refits it while the faces
     stay the same. `close()` (or a with block) frees its fields."""
 
-    def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None):
+    def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None, adaptive=True):
         if current_arch() is None:     # never restart a Taichi someone else started
             init("cpu")
         self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
+        self.adaptive = bool(adaptive)  # `refine` the silhouette and contrast steps (see the module notes)
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
         self._scene = _Scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
@@ -639,6 +711,8 @@ class Glass:
         flat = image.reshape(-1)
         if not progress:
             trace(self._scene, img, flat, 0, self.height, mode, bounces)
+            if self.adaptive:
+                refine(self._scene, img, flat, 0, self.height, mode, bounces)
             return image
         from tqdm import tqdm
 
@@ -648,7 +722,13 @@ class Glass:
                 y1 = min(y0 + band, self.height)
                 trace(self._scene, img, flat, y0, y1, mode, bounces)
                 bar.update(y1 - y0)
+        if self.adaptive:  # after every band: `refine` reads the neighbours' first-pass colours
+            refine(self._scene, img, flat, 0, self.height, mode, bounces)
         return image
+
+    def refined_share(self) -> float:
+        """The share of the last frame's pixels that adaptive anti-aliasing traced again."""
+        return float(refined_share(self._scene))
 
     def _uniforms(self, camera, ior, tint, mode, img) -> np.ndarray:
         eye, right, up, forward = camera._look()
@@ -716,22 +796,24 @@ class Glass:
 # Benchmark
 # --------------------------------------------------------------------------------------------
 
-def benchmark(meshes_, size=300, ssaa=1, repeat=20, warmup=3, **options) -> list:
-    """ms per glass frame (median after warm-up, upload and refit included) for each (name, vertices, faces).
-    Each frame moves the vertices a little, so the refit does real work."""
+def benchmark(meshes_, size=300, ssaa=1, repeat=20, warmup=3, adaptive=True, **options) -> list:
+    """ms per glass frame (median after warm-up, upload and refit included) for each (name, vertices, faces),
+    with the defaults a run renders with (adaptive anti-aliasing on). Each frame moves the vertices
+    a little, so the refit does real work."""
     rows = []
     for name, v, f in meshes_:
         v = np.asarray(v, np.float64)
         frames = [v * (1.0 + 0.03 * np.sin(3.0 * v[:, [2]] + 0.7 * k)) for k in range(8)]
         camera = Camera.framing(v, margin=1.35)
-        with Glass(size, size, ssaa=ssaa, max_triangles=len(f)) as g:
+        with Glass(size, size, ssaa=ssaa, max_triangles=len(f), adaptive=adaptive) as g:
             times = []
             for k in range(warmup + repeat):
                 t0 = time.perf_counter()
                 g.render(frames[k % len(frames)], f, camera, **options)
                 times.append(time.perf_counter() - t0)
             rows.append({"mesh": name, "vertices": len(v), "triangles": len(f), "size": f"{size}x{size}",
-                         "ssaa": ssaa, "ms_per_frame": 1e3 * statistics.median(times[warmup:]),
+                         "ssaa": ssaa, "adaptive": adaptive, "refined_share": g.refined_share(),
+                         "ms_per_frame": 1e3 * statistics.median(times[warmup:]),
                          "bvh_depth": g.depth, "threads": threads(), "load": os.getloadavg()[0]})
     return rows
 
