@@ -38,3 +38,14 @@ def test_the_table_prints_every_figure():
                    "38 fps at N=10242", "38.4 ms/frame", "1.24 s"):
         assert figure in text, figure
     assert "655362" in text and "—" in text  # direct not run at 655362
+
+
+def test_the_markdown_table_carries_the_same_figures():
+    text = bench.markdown_table(RESULT)
+    lines = text.splitlines()
+    assert lines[0] == "| what | figure |" and lines[1] == "|---|---|"
+    for figure in ("0.16 / 26.70 / — ms", "1.53 / 3510.00 ms", "3.93 Gpairs/s", "1 thread 26.90 ms",
+                   "13.60 ms: 1.98x", "0.91 / 10.40 / 1373.00 ms", "2.54 ms", "38 ms per frame",
+                   "280 / 192 / 38 frames per second", "1.24 s", "within 3.9e-04"):
+        assert figure in text, figure
+    assert "Measured by `tifluid bench --markdown` on" in text and "2 cores" in text

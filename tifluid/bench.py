@@ -253,6 +253,49 @@ def run(quick: bool = False, json_path=None, quiet: bool = False) -> str:
     return table(result)
 
 
+def markdown_table(result: dict) -> str:
+    """The README's speed table: the figures of one `measure` as Markdown, with the machine."""
+    import platform
+
+    steps = {r["n"]: r for r in result["steps"]}
+    direct = " / ".join(_fmt(r.get("direct_ms")) for r in steps.values())
+    numpy_ = " / ".join(_fmt(r.get("numpy_ms")) for r in steps.values() if r.get("numpy_ms"))
+    bh = " / ".join(_fmt(r.get("barnes_hut_ms")) for r in steps.values())
+    t = result["threads"]
+    rows = [
+        ("what", "figure"),
+        (f"direct step (all pairs), N = {' / '.join(map(str, steps))}", f"{direct} ms (numpy float64: {numpy_} ms)"),
+        ("direct kernel throughput, largest direct N",
+         _fmt(max((r["pairs_per_s"] for r in steps.values() if r.get("pairs_per_s")), default=None), "pairs/s")),
+        (f"threads, N = {t['n']}", f"1 thread {t['ms_1_thread']:.2f} ms, {t['threads']} threads "
+                                   f"{t['ms_all_threads']:.2f} ms: {t['speedup']:.2f}x"),
+        (f"Barnes-Hut step, N = {' / '.join(map(str, steps))}", f"{bh} ms"),
+        ("rasteriser, 300x300, 1280 triangles", f"{result['raster_ms_1280_tris_300px']:.2f} ms per frame"),
+        ("glass, 300x300 (adaptive anti-aliasing), " + " / ".join(str(g["triangles"]) for g in result["glass"])
+         + " triangles", " / ".join(f"{g['ms_per_frame']:.0f}" for g in result["glass"]) + " ms per frame"),
+        ("interactive loop, " + " / ".join(result["viewer_fps"]) + " vertices",
+         " / ".join(f"{fps:.0f}" for fps in result["viewer_fps"].values()) + " frames per second"),
+        ("`paper` preset end to end (100 steps, 100 PNGs, MP4)", f"{result['paper_run_s']:.2f} s"),
+    ]
+    if "relaxation" in result:
+        r = result["relaxation"]
+        rows.insert(5, (f"Barnes-Hut vs direct, {r['steps']} steps at N = {r['n']}",
+                        f"final shape metrics within {r['max_rel_diff']:.1e}"))
+    lines = [f"| {a} | {b} |" for a, b in rows]
+    lines.insert(1, "|---|---|")
+    machine = (f"{platform.system()} {platform.machine()}, {result['cpu_count']} cores, load average "
+               f"{result['load_average']:.2f}, Python {platform.python_version()}")
+    return "\n".join(lines) + f"\n\nMeasured by `tifluid bench{'' if 'relaxation' in result else ' --quick'} " \
+                              f"--markdown` on {machine}."
+
+
+def markdown(quick: bool = False, json_path=None, quiet: bool = False) -> str:
+    result = measure(quick, log=_log(quiet))
+    if json_path:
+        fileio.write_json(json_path, result)
+    return markdown_table(result)
+
+
 if __name__ == "__main__":
     if len(sys.argv) == 4 and sys.argv[1] == "worker":
         threads_worker(int(sys.argv[2]), int(sys.argv[3]))
