@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tifluid
-from tifluid import glass, meshes, model
+from tifluid import glass, glass_scene, meshes, model
 from tifluid.errors import BadInput
 from tifluid.render import SHADINGS, Camera, Renderer, _to_linear, render
 
@@ -280,14 +280,14 @@ def test_escapes_from_a_convex_drop_are_skipped_without_changing_the_image(r64):
 
 def test_bvh_layout():
     v, f = lumpy()
-    bvh = glass.build_bvh(v, f)
+    bvh = glass_scene.build_bvh(v, f)
     right, first, count = bvh["right"], bvh["first"], bvh["count"]
     assert sorted(bvh["order"]) == list(range(len(f)))
     leaves = count > 0
-    assert count[leaves].max() <= glass.LEAF and np.all(right[leaves] == -1)
+    assert count[leaves].max() <= glass_scene.LEAF and np.all(right[leaves] == -1)
     inner = np.nonzero(~leaves)[0]
     assert np.all(right[inner] > inner + 1)            # children after their parent
-    assert count.sum() == len(f) and bvh["depth"] < glass.STACK
+    assert count.sum() == len(f) and bvh["depth"] < glass_scene.STACK
     # every triangle sits in exactly one leaf
     covered = np.zeros(len(f), int)
     for a, n in zip(first[leaves], count[leaves]):

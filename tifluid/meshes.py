@@ -263,10 +263,21 @@ def legendre_mode(vertices, l: int, amplitude: float, axis=(0.0, 0.0, 1.0)) -> n
     return v * (1 + amplitude * legendre.legval(cos, [0] * l + [1]))[:, None]
 
 
+def solid_moments(vertices, faces):
+    """Volume, centroid and second-moment tensor about the centroid of the enclosed solid."""
+    tri = np.asarray(vertices, np.float64)[faces]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    volume = det.sum() / 6
+    s = a + b + c
+    centroid = det @ s / (24 * volume)
+    # ∫ x xᵀ dV over the tetrahedron (0, a, b, c) = det/120 · (aaᵀ + bbᵀ + ccᵀ + ssᵀ), s = a + b + c
+    outer = sum((x * det[:, None]).T @ x for x in (a, b, c, s)) / 120
+    return volume, centroid, outer - volume * np.outer(centroid, centroid)
+
+
 def normalised(vertices, faces, radius: float = 1.0):
     """The mesh centred on its solid centroid and scaled to the radius of a sphere of equal volume."""
-    from .metrics import solid_moments
-
     volume, centroid, _ = solid_moments(vertices, faces)
     equal_volume_radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
     return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius), faces)

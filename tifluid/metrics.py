@@ -7,23 +7,11 @@ covariance calls a perfect UV sphere 1.37 when the solid is exactly round.
 import numpy as np
 
 from . import meshes
+from .meshes import solid_moments  # noqa: F401  (tifluid.metrics.solid_moments, as before)
 
 # Column order of metrics.csv.
 FIELDS = ("volume", "area", "sphericity", "axis_ratio", "pole_ratio", "radius_deviation",
           "edge_cv", "inverted_faces", "max_displacement")
-
-def solid_moments(vertices, faces):
-    """Volume, centroid and second-moment tensor about the centroid of the enclosed solid."""
-    tri = np.asarray(vertices, np.float64)[faces]
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
-    volume = det.sum() / 6
-    s = a + b + c
-    centroid = det @ s / (24 * volume)
-    # ∫ x xᵀ dV over the tetrahedron (0, a, b, c) = det/120 · (aaᵀ + bbᵀ + ccᵀ + ssᵀ), s = a + b + c
-    outer = sum((x * det[:, None]).T @ x for x in (a, b, c, s)) / 120
-    return volume, centroid, outer - volume * np.outer(centroid, centroid)
-
 
 def surface_area(vertices, faces) -> float:
     tri = np.asarray(vertices, np.float64)[faces]
