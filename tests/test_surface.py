@@ -109,3 +109,20 @@ def test_angles():
     np.testing.assert_allclose(a[0], 60, atol=1e-12)
     np.testing.assert_allclose(np.sort(a[1]), [45, 45, 90], atol=1e-12)
     assert surface.min_angle(x, f) == pytest.approx(45)
+
+
+def test_lagrangian_hessian_matches_finite_differences():
+    x, f = _bumpy(subdivisions=0, seed=4)
+    lam, origin = 0.7, np.array([0.1, -0.2, 0.3])
+    H = surface.lagrangian_hessian(x, f, np.full(len(f), lam), np.tile(origin, (len(f), 1))).toarray()
+
+    top = Topology.of(f)
+
+    def gradient(flat):  # the kernels' gradients, checked against finite differences above
+        ga, gv = surface.gradients(flat.reshape(-1, 3), top, origins=[origin])
+        return (ga - lam * gv).ravel()
+
+    h, flat = 1e-5, x.ravel()
+    numeric = np.stack([(gradient(flat + h * e) - gradient(flat - h * e)) / (2 * h) for e in np.eye(len(flat))], 1)
+    np.testing.assert_allclose(H, numeric, atol=1e-8)
+    np.testing.assert_allclose(H, H.T, atol=1e-14)

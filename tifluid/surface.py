@@ -184,3 +184,42 @@ def angles(x, faces) -> np.ndarray:
 def min_angle(x, faces) -> float:
     """The smallest interior angle of any triangle, in degrees."""
     return float(angles(x, faces).min())
+
+
+def _skew(v):
+    """[v]× (..., 3, 3): [v]× u = v × u."""
+    z = np.zeros(v.shape[:-1] + (3, 3))
+    z[..., 0, 1], z[..., 0, 2], z[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
+    z[..., 1, 0], z[..., 2, 0], z[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
+    return z
+
+
+def lagrangian_hessian(x, faces, lam, origins=None) -> sp.csc_matrix:
+    """The exact Hessian (3N, 3N) of Σ_f (A_f − lam_f·V_f), rows 3i + d; `lam` per face (F,),
+    `origins` per face (F, 3) or None. For face (a, b, c) with n = (b − a) × (c − a):
+
+        ∂n = [c − b]× ∂a − [c − a]× ∂b + [b − a]× ∂c = J ∂x
+        H_A = ½ (Jᵀ (I − n̂n̂ᵀ) J / |n| + Q),  Q_ab = Q_bc = −[n̂]×,  Q_ac = [n̂]×  (Q_qp = Q_pqᵀ)
+        H_V: ∂²V/∂a∂b = −[c]×/6, ∂²V/∂a∂c = [b]×/6, ∂²V/∂b∂c = −[a]×/6  (diagonal blocks 0)
+    """
+    tri = np.asarray(x, np.float64)[faces]
+    if origins is not None:
+        tri = tri - np.asarray(origins, np.float64)[:, None, :]
+    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
+    n = np.cross(b - a, c - a)
+    length = np.linalg.norm(n, axis=1)
+    nh = n / length[:, None]
+    J = np.concatenate([_skew(c - b), -_skew(c - a), _skew(b - a)], axis=2)
+    projector = np.eye(3) - nh[:, :, None] * nh[:, None, :]
+    H = np.einsum("fki,fkl,flj->fij", J, projector, J) / length[:, None, None]
+    S = _skew(nh)
+    lam = np.asarray(lam, np.float64)[:, None, None]
+    for p, q, sign, r in ((0, 1, -1, c), (0, 2, 1, b), (1, 2, -1, a)):
+        block = sign * (S - lam * _skew(r) / 3)  # ½·Q − lam·H_V, the ½ of H_A folded in below
+        H[:, 3 * p:3 * p + 3, 3 * q:3 * q + 3] += block
+        H[:, 3 * q:3 * q + 3, 3 * p:3 * p + 3] += np.swapaxes(block, 1, 2)
+    H *= 0.5
+    idx = (3 * np.asarray(faces)[:, :, None] + np.arange(3)).reshape(-1, 9)
+    rows = np.broadcast_to(idx[:, :, None], H.shape).ravel()
+    cols = np.broadcast_to(idx[:, None, :], H.shape).ravel()
+    return sp.coo_matrix((H.ravel(), (rows, cols)), shape=(3 * len(x),) * 2).tocsc()
