@@ -8,7 +8,7 @@ The minimiser is a Levenberg–Marquardt-damped Newton method on the Lagrangian
 
 H is the exact Hessian of A − λV (tifluid.surface.lagrangian_hessian). μ large gives the
 H¹-preconditioned projected gradient step that the prototypes found robust; μ → 0 gives
-Newton's quadratic convergence. One LU of H + μP (scipy splu) solves for both the gradient
+Newton's quadratic convergence. One LDLᵀ of H + μP (Eigen, via Taichi) solves for both the gradient
 and every droplet's ∇V column, so the constraint is met in the same metric as the step, and
 each δλ_d is a scalar Schur complement. After the step each droplet's volume is restored to
 float precision by Newton along M⁻¹∇V_d. A step is kept only if the energy did not rise:
@@ -25,6 +25,7 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from .. import surface, upkeep as upkeep_
+from ..sparse import SymmetricSolver
 from ..errors import BadInput
 
 DTYPES = {"f32": np.float32, "f64": np.float64}
@@ -40,6 +41,8 @@ class SurfaceTension:
             raise BadInput("[[walls]]: the surface-tension model has no walls yet; expected none")
         self.dtype = DTYPES[dtype]
         self.tolerance = float(tolerance)
+        # f32 areas are only good to a few ulps: a smaller relative change cannot be seen
+        self.area_tolerance = max(self.tolerance, 16 * float(np.finfo(self.dtype).eps))
         self.upkeep = upkeep_.Upkeep() if upkeep is None else upkeep
         self.gamma = float(gamma)
         self.max_retries = int(max_retries)
@@ -59,8 +62,10 @@ class SurfaceTension:
         self.face_droplet = np.repeat(np.arange(top.n_droplets), [b - a for a, b in top.face_ranges])
         self.mu = MU_START
         self.lam = None
+        self.solver = SymmetricSolver()
         self.converged = False
         self.last_change = np.inf
+        self.quiet_steps = 0
         self.retries = 0
 
     def step(self, state) -> None:
@@ -92,8 +97,9 @@ class SurfaceTension:
         x_new = self._upkeep(x_new)
         state.x = np.asarray(x_new, np.float64)
         state.step += 1
-        self.converged = (abs(self.last_change) < self.tolerance and self.mu < 1e-3) or \
-            self._residual(state.x) < self.tolerance
+        small = abs(self.last_change) < self.area_tolerance and self.mu < 1e-3
+        self.quiet_steps = self.quiet_steps + 1 if small else 0  # three in a row: not a stall
+        self.converged = self.quiet_steps >= 3 or self._residual(state.x) < self.tolerance
 
     def metrics(self, state) -> dict:
         x = self._cast(state.x)
@@ -134,9 +140,10 @@ class SurfaceTension:
 
     def _solve(self, K, residual, columns, volume_gap):
         """dx and δλ per droplet from one LU of K, the volume rows by Schur complements."""
-        lu = spl.splu(K.tocsc(), permc_spec="MMD_AT_PLUS_A", diag_pivot_thresh=0.0,
-                      options=dict(SymmetricMode=True))
-        sol = lu.solve(np.column_stack([residual, columns]))
+        self.solver.factorise(K)
+        sol = self.solver.solve(np.column_stack([residual, columns]))
+        if not np.isfinite(sol).all():  # LDLᵀ without pivoting broke down: pivot with splu
+            sol = spl.splu(K.tocsc()).solve(np.column_stack([residual, columns]))
         a, b = sol[:, 0], sol[:, 1:]
         dlam = (volume_gap - columns.T @ a) / np.einsum("ij,ij->j", columns, b)
         return a + b @ dlam, dlam
