@@ -96,8 +96,7 @@ def make_reference() -> dict:
 def bench(sizes=(2562, 10242), out=sys.stdout) -> list:
     """One row per size: tifluid and Evolver seconds to A*(1 + 1e-4), and their ratio."""
     rows = []
-    warm = start(2562)  # compile the kernels once, outside the timings
-    tifluid_time(*meshes.icosphere(1), target=0.0, max_steps=1)
+    tifluid_time(*meshes.icosphere(1), target=0.0, max_steps=1)  # kernels compiled outside the timings
     for n in sizes:
         v, f = start(n)
         target = reference()[n] * (1 + 1e-4)
@@ -111,7 +110,6 @@ def bench(sizes=(2562, 10242), out=sys.stdout) -> list:
         print(f"tension ellipsoid {n}: tifluid {ours:.2f} s ({steps} steps), Evolver "
               + ", ".join(f"{k} {'%.2f s' % t if t else f'> {CAP_S:.0f} s'}" for k, t in theirs.items())
               + f": {ratio}", file=out, flush=True)
-    del warm
     return rows
 
 
