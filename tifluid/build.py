@@ -23,6 +23,7 @@ GENERATORS = {
     "uv_sphere": lambda m: meshes.uv_sphere(m.rings, m.segments),
     "box": lambda m: meshes.box(m.subdivisions),
     "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
+    "blob": lambda m: meshes.blob(m.subdivisions),
 }
 BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
 BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
@@ -57,7 +58,7 @@ def _vertex_count(m) -> int:
     """Vertices a generator will make, known before it allocates anything."""
     if m.kind == "octasphere":
         return 4 * 4**m.level + 2
-    if m.kind in ("icosphere", "ellipsoid"):
+    if m.kind in ("icosphere", "ellipsoid", "blob"):
         return 10 * 4**m.subdivisions + 2
     if m.kind == "box":
         return 12 * 4**m.subdivisions // 2 + 2
@@ -193,7 +194,11 @@ def integrator(preset: Preset, scene_: Scene, state: State):
     if name == "surface-tension":
         from .models.tension import SurfaceTension
 
-        return SurfaceTension(scene_, dtype=r.dtype, tolerance=r.tolerance, upkeep=f.upkeep), state
+        from .upkeep import Upkeep
+
+        upkeep = Upkeep.off() if f.upkeep == "off" else Upkeep()  # "remesh": the driver remeshes too
+        return SurfaceTension(scene_, dtype=r.dtype, tolerance=r.tolerance, upkeep=upkeep,
+                              gamma=preset.fluid.surface_tension), state
     from .models.liquid import Liquid
 
     fl, spec = preset.fluid, preset.droplet_specs()[0]

@@ -127,7 +127,7 @@ def cmd_run(args) -> int:
     messages = {"done": f"done: {result.steps} steps", "unconverged": f"unconverged after {result.steps} steps",
                 "diverged": f"{result.message}; frames and metrics so far are kept",
                 "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
-    if result.status != "done" or not args.quiet:
+    if result.status not in ("done", "unconverged") or not args.quiet:  # unconverged has warned already
         print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
     print(out)
     return result.exit_code

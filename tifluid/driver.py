@@ -9,6 +9,7 @@ from . import build, meshes, metrics
 
 
 SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
+REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
 
 
 class Driver:
@@ -42,32 +43,57 @@ class Driver:
                 break
 
     def topology_changes(self) -> bool:
-        """Merge the first touching pair, else split the first thin neck (physical models)."""
-        from . import surgery
+        """Merge the first touching pair, else split the first thinning neck (physical models)."""
+        f, top, x = self.preset.forces, self.scene.topology, self.state.x
+        merging = f.merge and f.model != "paper" and top.n_droplets > 1
+        splitting = f.split and f.model == "liquid" and self.state.step >= self._split_from
+        if not (merging or splitting):
+            return self.remeshes()
+        from . import surgery  # manifold3d and gpytoolbox: only when a topology change can happen
 
-        f, top = self.preset.forces, self.scene.topology
-        if f.model == "paper" or not (f.merge or f.split):
-            return False
-        edge = float(meshes.edge_lengths(self.state.x, top.faces).mean())
-        change = None
-        if f.merge and top.n_droplets > 1:
-            pairs = surgery.contacts(self.state.x, top, f.merge_gap * edge)
-            if pairs:
-                change = surgery.merge(self.state.x, top, self.scene.droplets, *pairs[0], target_edge=edge)
-        if change is None and f.split and f.model == "liquid" and self.state.step >= self._split_from:
-            thin = surgery.necks(self.state.x, top, f.split_radius * edge)
+        edge, change = float(meshes.edge_lengths(x, top.faces).mean()), None
+        pairs = surgery.contacts(x, top, f.merge_gap * edge) if merging else []
+        if pairs:
+            change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge)
+        elif splitting:
+            thin = surgery.necks(x, top, f.split_radius * edge)
             before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
             # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
             pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)]
             if pinching:
-                change = surgery.split(self.state.x, top, self.scene.droplets, pinching[0], target_edge=edge)
+                change = surgery.split(x, top, self.scene.droplets, pinching[0], target_edge=edge)
         if change is None:
-            return False
+            return self.remeshes()
         x, topology, droplets, mapping, event = change
         self._necks = {}
         if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
             self._split_from = self.state.step + SPLIT_AFTER_MERGE
         self.events.append({"step": self.state.step, "time": self.state.time} | event)
+        self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
+        return True
+
+    def remeshes(self) -> bool:
+        """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
+        remeshed isotropically at its mean edge length (a large deformation, such as a merged pair
+        rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
+        if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
+            return False
+        from . import surface, upkeep
+        from .surgery import _assembled
+
+        top, x, parts = self.scene.topology, self.state.x, []
+        for d in range(top.n_droplets):
+            v, f = top.droplet_mesh(d, x)
+            if surface.min_angle(v, f) >= REMESH_BELOW:
+                parts.append(d)
+                continue
+            u, g, mapping = upkeep.remesh(v, f, float(meshes.edge_lengths(v, f).mean()))
+            parts.append((u, g, self.scene.droplets[d], mapping + top.vertex_ranges[d][0]))
+        if all(isinstance(p, int) for p in parts):
+            return False
+        x, topology, droplets, mapping = _assembled(x, top, self.scene.droplets, parts)
+        self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
+                            "vertices": topology.n_vertices})
         self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
         return True
 

@@ -120,6 +120,17 @@ def quiet_libraries():
         log.setLevel(level)
 
 
+BLOB_BUMPS = ((1, 0, 0), (0, 1, 0), (0, 0, -1), (-0.6, -0.6, 0.5))
+
+
+def blob(subdivisions: int = 3, height: float = 0.6):
+    """A strongly non-convex start: the icosphere with four large radial bumps,
+    r = 1 + height·Σ max(0, u·d)^8 over the bump directions d."""
+    v, f = icosphere(subdivisions)
+    bumps = sum(height * np.maximum(0, v @ (np.array(d, float) / np.linalg.norm(d))) ** 8 for d in BLOB_BUMPS)
+    return _out(v * (1 + bumps)[:, None], f)
+
+
 def load(path: str | os.PathLike):
     """Read any closed mesh trimesh reads (OBJ, PLY, STL, GLB, OFF) and validate it."""
     from .fileio import check_regular_file

@@ -50,7 +50,7 @@ def _text(path: Path) -> str:
 PRESET_DIR = _preset_dir()
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
-    "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "file": ("path",),
+    "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "blob": ("subdivisions",), "file": ("path",),
 }
 # Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
 # device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
@@ -107,10 +107,11 @@ class Forces:
     kg: float = spec(1.0, range=(1e-12, 1e12), doc="raw: repulsion constant")
     ke: float = spec(1.0, range=(1e-12, 1e12), doc="raw: spring constant")
     maxdisp: float = spec(0.05, range=(1e-12, 1e12), doc="raw: largest move per step")
-    upkeep: str = spec("smooth", choices=("off", "smooth", "remesh"),
-                       doc="physical models: mesh upkeep (tangential smoothing, or isotropic remeshing too)")
+    upkeep: str = spec("remesh", choices=("off", "smooth", "remesh"),
+                       doc="physical models: mesh upkeep (tangential smoothing; remesh: also isotropic "
+                           "remeshing of a droplet whose smallest angle falls below 12 degrees)")
     merge: bool = spec(True, doc="physical models: droplets that touch become one (the paper's repel)")
-    merge_gap: float = spec(0.25, range=(0.0, 10.0), doc="merge when surfaces come this close, in mean edge lengths")
+    merge_gap: float = spec(0.5, range=(0.0, 10.0), doc="merge when surfaces come this close, in mean edge lengths")
     split: bool = spec(True, doc="liquid: a neck thinner than split_radius is cut and both sides capped")
     split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")

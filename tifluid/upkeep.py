@@ -23,7 +23,7 @@ from . import surface
 
 @dataclass(frozen=True)
 class Upkeep:
-    smooth_below: float = 15.0      # degrees: smooth when the smallest angle falls below this
+    smooth_below: float = 10.0      # degrees: smooth when the smallest angle falls below this
     smoothing: float = 0.5          # fraction of the tangential umbrella step
     iterations: int = 3             # smoothing passes each time it triggers
     remesh_edge: float | None = None  # target edge length over the droplet radius (None: off)

@@ -105,11 +105,11 @@ class SurfaceTension:
         x = self._cast(state.x)
         area, volume = surface.areas_volumes(x, self.topology)
         sphere = 4 * np.pi * ((3 * volume / (4 * np.pi)) ** (2 / 3))
-        return {
+        return {  # per droplet where a list; the scene's where a number
             "energy": float(self.gamma * area.sum()),
-            "area": float(area.sum()),
-            "area_excess": float(area.sum() / sphere.sum() - 1),
-            "volume_drift": float(np.abs(volume / self.target - 1).max()),
+            "area": area.tolist(),
+            "area_excess": (area / sphere - 1).tolist(),
+            "volume_drift": (volume / self.target - 1).tolist(),
             "min_angle": surface.min_angle(state.x, self.faces),
             "residual": float(self._residual(state.x)),
             "shift": float(self.mu),
@@ -172,7 +172,8 @@ class SurfaceTension:
         """The largest normal-speed imbalance |κ_i − λ_d|·R_d/2 (0 at the discrete minimum)."""
         ga, gv = surface.gradients(self._cast(x), self.topology)
         kappa = surface.curvature(ga, gv)
-        return float((np.abs(kappa - self.lam[self.topology.droplet]) * self.vertex_radius / 2).max())
+        lam = self._least_squares_lambda(ga, gv) if self.lam is None else self.lam  # before the first step
+        return float((np.abs(kappa - lam[self.topology.droplet]) * self.vertex_radius / 2).max())
 
     def _upkeep(self, x):
         keep = self.upkeep
