@@ -128,3 +128,15 @@ def test_resume_feeds_the_video_from_pngs_on_disk(tmp_path):
     assert len(iio2.mimread(tmp_path / "video.mp4", format="FFMPEG")) == 4
     with pytest.raises(BadInput):
         read_png(tmp_path / "missing.png")
+
+
+def test_encode_png_round_trips_through_an_independent_decoder():
+    import imageio.v3 as iio
+
+    from tifluid.frames import encode_png
+
+    rng = np.random.default_rng(3)
+    for image in (rng.integers(0, 256, (37, 53, 3), dtype=np.uint8),            # noise: every byte wraps
+                  np.tile(np.arange(256, dtype=np.uint8)[:, None, None], (1, 5, 3)),  # a vertical ramp
+                  np.zeros((1, 1, 3), np.uint8)):
+        assert np.array_equal(iio.imread(encode_png(image), extension=".png"), image)

@@ -46,7 +46,7 @@ def test_every_start_converges_round_at_its_volume(name):
     if name == "octasphere":
         assert m["radius_deviation"] <= 0.005
     # above the round sphere of that volume, by no more than the faceting
-    excess = model.metrics(state)["area_excess"]
+    (excess,) = model.metrics(state)["area_excess"]  # one droplet
     assert 0 < excess < 0.02
 
 

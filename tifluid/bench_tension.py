@@ -8,7 +8,8 @@ run to convergence, stored in benchmarks/tension_reference.json (made by
 - Evolver: its own process, start included, best of conjugate gradient (`U`, then `g 10`
   until the area is reached) and `g` followed by Newton steps (`hessian_seek`), capped at
   120 s; if neither got there, the ratio printed is a lower bound.
-- tifluid: SurfaceTension from the start mesh (model built inside the timing, kernels warm).
+- tifluid: the whole `tifluid run tension-ellipsoid` command on the same mesh, its own process,
+  start-up included, Taichi's disk cache warm, run to its own (stricter) convergence.
 """
 from __future__ import annotations
 
@@ -46,15 +47,21 @@ def _model(v, f, tolerance=1e-8):
     return SurfaceTension(scene, tolerance=tolerance), State(np.array(v))
 
 
-def tifluid_time(v, f, target: float, max_steps: int = 200):
-    """(seconds, steps, area) until the area is ≤ target."""
-    t0 = time.perf_counter()
-    model, state = _model(v, f)
-    area = metrics.surface_area(state.x, f)
-    while area > target and state.step < max_steps:
-        model.step(state)
-        area = metrics.surface_area(state.x, f)
-    return time.perf_counter() - t0, state.step, area
+def tifluid_time(v, f, target: float, n_vertices: int):
+    """(seconds, steps, area): the whole `tifluid run tension-ellipsoid` command at this size, as
+    its own process (start-up included, Taichi's disk cache warm), run to its own convergence
+    (tolerance 1e-8, past A*(1 + 1e-4)); the area is its final.ply's, checked against `target`."""
+    radius = (3 * meshes.signed_volume(v, f) / (4 * np.pi)) ** (1 / 3)  # the bench's mesh, unscaled
+    with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
+        command = [sys.executable, "-m", "tifluid", "run", "tension-ellipsoid", "--out", str(Path(tmp) / "run"),
+                   "--quiet", "--set", f"mesh.subdivisions={SUBDIVISIONS[n_vertices]}",
+                   "--set", f"mesh.radius={radius!r}", "--set", "output.frames=false", "--set", "output.video=false"]
+        t0 = time.perf_counter()
+        subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        seconds = time.perf_counter() - t0
+        final = meshes.load(Path(tmp) / "run" / "final.ply")
+        steps = json.loads((Path(tmp) / "run" / "run.json").read_text())["step"]
+    return seconds, steps, metrics.surface_area(*final)
 
 
 def evolver_time(v, f, target: float, script: str, cap: float = CAP_S):
@@ -96,11 +103,14 @@ def make_reference() -> dict:
 def bench(sizes=(2562, 10242), out=sys.stdout) -> list:
     """One row per size: tifluid and Evolver seconds to A*(1 + 1e-4), and their ratio."""
     rows = []
-    tifluid_time(*meshes.icosphere(1), target=0.0, max_steps=1)  # kernels compiled outside the timings
+    v, f = start(sizes[0])
+    tifluid_time(v, f, 0.0, sizes[0])  # a warm-up run: Taichi's disk cache holds the kernels
     for n in sizes:
         v, f = start(n)
         target = reference()[n] * (1 + 1e-4)
-        ours, steps, _ = tifluid_time(v, f, target)
+        ours, steps, area = tifluid_time(v, f, target, n)
+        if area > target:
+            raise RuntimeError(f"tension bench: tifluid ended at area {area} above A*(1 + 1e-4) = {target}")
         theirs = {s: evolver_time(v, f, target, s) if evolver.available() else None for s in SCRIPTS}
         reached = [t for t in theirs.values() if t is not None]
         best = min(reached) if reached else None

@@ -11,9 +11,11 @@ from __future__ import annotations
 import errno
 import queue
 import re
+import struct
 import subprocess
 import tempfile
 import threading
+import zlib
 from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
@@ -29,10 +31,22 @@ def frame_path(out_dir, step: int) -> Path:
 
 
 def encode_png(image) -> bytes:
-    import imageio.v3 as iio
+    """An RGB uint8 (H, W, 3) image as PNG bytes: every row with PNG's "Up" filter (the difference
+    from the row above, a numpy subtraction) and zlib level 1. Twice as fast as Pillow's adaptive
+    filters at level 1, and no larger on these smooth frames."""
+    image = np.ascontiguousarray(image, dtype=np.uint8)
+    h, w = image.shape[:2]
+    flat = image.reshape(h, w * 3)
+    rows = np.empty((h, w * 3 + 1), np.uint8)
+    rows[:, 0], rows[0, 0] = 2, 0               # filter byte: Up, and None on the first row
+    rows[:1, 1:], rows[1:, 1:] = flat[:1], flat[1:] - flat[:-1]   # uint8 arithmetic wraps mod 256
 
-    # compress_level=1: about 3x faster than the default for a few percent more bytes.
-    return iio.imwrite("<bytes>", np.asarray(image, dtype=np.uint8), extension=".png", compress_level=1)
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+
+    header = struct.pack(">IIBBBBB", w, h, 8, 2, 0, 0, 0)  # 8-bit RGB, no interlace
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", header) + chunk(b"IDAT", zlib.compress(rows.tobytes(), 1))
+            + chunk(b"IEND", b""))
 
 
 def write_png(path, image) -> None:

@@ -169,12 +169,13 @@ def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, ar
 
 
 def _since_process_start() -> float | None:
-    """Seconds from this process's start to now (imports included), where /proc tells."""
+    """Seconds from this process's start to now (interpreter start and imports), where /proc tells:
+    both numbers count from the boot, to 10 ms."""
     try:
         ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
-        boot = next(float(l.split()[1]) for l in Path("/proc/stat").read_text().splitlines() if l.startswith("btime"))
-        return round(time.time() - (boot + ticks / os.sysconf("SC_CLK_TCK")), 3)
-    except (OSError, ValueError, IndexError, StopIteration):
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return round(uptime - ticks / os.sysconf("SC_CLK_TCK"), 3)
+    except (OSError, ValueError, IndexError):
         return None
 
 
