@@ -12,26 +12,36 @@ triangles, this is S q = H φ with
 c_i is the solid angle the mesh subtends at x_i over 4π, computed from the same quadrature, so that
 H·1 = 0 exactly (a constant φ has no flux); on a faceted mesh it is 0.42–0.48, not ½, and ½ costs
 5–26% of accuracy. The quadrature is in `bem_quadrature` (Duffy for the singular, collapsed Gauss
-for near, 7 points for far, 3 for distant triangles). Each droplet is its own interior problem, so the matrices are
-per droplet (a block diagonal). q = S⁻¹Hφ is solved by GMRES (scipy, Jacobi-preconditioned), warm
-started from the last solution.
+for near, 7 points for far triangles, edge midpoints for the rest). Each droplet is its own interior
+problem, so the matrices are per droplet (a block diagonal).
 
-Assembly is one Taichi kernel per dtype taking ndarrays: one thread per collocation row, looping
-over the droplet's faces in order, so each entry is written by one thread in a fixed order (no
-atomics; reruns are bit-identical). Dense: O(N²) memory and time, so meshes above MAX_VERTICES are
-refused; a treecode would replace `far` in the quadrature and the dense products here.
+q = S⁻¹Hφ is solved by GMRES (scipy), warm started from the last solution and preconditioned by a
+lagged LU: a solve that needs more than REFACTOR iterations (the first, on Jacobi) factorises its S
+in float32 for the solves after it, which then take 3–10 iterations while the shape moves little.
+BLAS runs on one thread there: the products are memory-bound, and OpenBLAS's threads slow down
+several-fold when the other core is busy.
+
+Assembly is a few Taichi kernels per dtype taking ndarrays, one thread per collocation row, so each
+entry is written by one thread in a fixed order (no atomics; reruns are bit-identical). A row is
+first the edge-midpoint rule over all edges; then the faces near x_i (found through clusters of 32
+faces with bounding spheres, not a pass over all faces) swap their share of it for a finer rule.
+Dense: O(N²) memory and time, so meshes above MAX_VERTICES are refused; a treecode would replace
+the edge pass and the dense products here.
 """
 
 from functools import cache
 
 import numpy as np
+import scipy.linalg as sla
 import scipy.sparse.linalg as spla
+from threadpoolctl import ThreadpoolController
 
 from ._ti import ti
 from .bem_quadrature import FAR, GAUSS_ORDER, NEAR, gauss01, rules
 from .errors import BadInput
 
 MAX_VERTICES = 5000
+REFACTOR = 10    # a solve needing more GMRES iterations than this factorises S for the next solves
 
 
 def check_size(n_vertices: int) -> None:
@@ -43,16 +53,18 @@ def check_size(n_vertices: int) -> None:
 
 @cache
 def _assemble_kernel(dtype):
-    singular, near, far, distant = rules(dtype)
+    singular, near, far, midpoint, edge = rules(dtype)
     vec3 = ti.types.vector(3, dtype)
     arr = ti.types.ndarray(dtype=dtype, ndim=2)
+    ints = ti.types.ndarray(dtype=ti.i32, ndim=1)
+    int2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
 
     @ti.func
     def at(x: ti.template(), v):
         return vec3(x[v, 0], x[v, 1], x[v, 2])
 
     @ti.kernel
-    def face_data(x: arr, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), out: arr):
+    def face_data(x: arr, faces: int2, out: arr):
         """Per face: centroid (3), longest edge² (1), unit normal (3), area (1)."""
         for f in range(faces.shape[0]):
             pa, pb, pc = at(x, faces[f, 0]), at(x, faces[f, 1]), at(x, faces[f, 2])
@@ -68,49 +80,146 @@ def _assemble_kernel(dtype):
             out[f, 7] = area
 
     @ti.kernel
-    def assemble(x: arr, faces: ti.types.ndarray(dtype=ti.i32, ndim=2), data: arr, gauss: arr,
-                 near_factor: dtype, far_factor: dtype, S: arr, H: arr):
+    def edge_data(x: arr, edges: int2, offsets: ints, edge_faces: ints, data: arr, out: arr):
+        """Per edge: midpoint (3), w = Σ A_f/6 (1), g = Σ A_f n_f/6 (3) over its faces, a gather."""
+        for e in range(edges.shape[0]):
+            m = 0.5 * (at(x, edges[e, 0]) + at(x, edges[e, 1]))
+            w, g = ti.cast(0.0, dtype), vec3(0.0, 0.0, 0.0)
+            for k in range(offsets[e], offsets[e + 1]):
+                f = edge_faces[k]
+                w += data[f, 7] / 6.0
+                g += data[f, 7] / 6.0 * vec3(data[f, 4], data[f, 5], data[f, 6])
+            for d in ti.static(range(3)):
+                out[e, d] = m[d]
+                out[e, 4 + d] = g[d]
+            out[e, 3] = w
+
+    @ti.kernel
+    def cluster_data(data: arr, order: ints, starts: ints, far_factor: dtype, out: arr):
+        """Per cluster of faces: centre (3), reach (1): x is far from all its faces beyond it."""
+        for k in range(starts.shape[0] - 1):
+            centre = vec3(0.0, 0.0, 0.0)
+            for t in range(starts[k], starts[k + 1]):
+                centre += at(data, order[t])
+            centre /= starts[k + 1] - starts[k]
+            reach = ti.cast(0.0, dtype)
+            for t in range(starts[k], starts[k + 1]):
+                f = order[t]
+                reach = ti.max(reach, (at(data, f) - centre).norm() + far_factor * ti.sqrt(data[f, 3]))
+            for d in ti.static(range(3)):
+                out[k, d] = centre[d]
+            out[k, 3] = reach
+
+    @ti.func
+    def finer(i, xi, x: ti.template(), faces: ti.template(), f, gauss: ti.template(), near_factor, dist2, h2):
+        """[s; k] of face f by the rule its distance calls for, with its corners (a, b, c)
+        rotated (keeping the orientation) so that the one at / nearest x_i is a. Near-ties (1e-9)
+        go to the earlier corner, so that the choice, and the result, do not flip with rounding."""
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        da, db, dc = (xi - at(x, a)).norm_sqr(), (xi - at(x, b)).norm_sqr(), (xi - at(x, c)).norm_sqr()
+        r = 0
+        if db < da - 1e-9 * da and not dc < db - 1e-9 * db:
+            r = 1
+        elif dc < da - 1e-9 * da and dc < db - 1e-9 * db:
+            r = 2
+        a, b, c = faces[f, r], faces[f, (r + 1) % 3], faces[f, (r + 2) % 3]
+        sk = ti.Matrix.zero(dtype, 2, 3)
+        if a == i:
+            sk = singular(at(x, a), at(x, b), at(x, c), gauss)
+        elif dist2 < near_factor * near_factor * h2:
+            sk = near(xi, at(x, a), at(x, b), at(x, c), gauss)
+        else:
+            sk = far(xi, at(x, a), at(x, b), at(x, c))
+        return sk, a, b, c
+
+    @ti.kernel
+    def assemble(x: arr, faces: int2, data: arr, edges: int2, edge_starts: ints, edata: arr, order: ints, starts: ints,
+                 clusters: arr, gauss: arr, near_factor: dtype, far_factor: dtype, S: arr, H: arr):
         n = x.shape[0]
         for i in range(n):
             xi = at(x, i)
             for j in range(n):
                 S[i, j] = 0.0
                 H[i, j] = 0.0
-            for f in range(faces.shape[0]):
-                h2 = data[f, 3]
-                dist2 = (xi - vec3(data[f, 0], data[f, 1], data[f, 2])).norm_sqr()
-                a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-                sk = ti.Matrix.zero(dtype, 2, 3)
-                if dist2 >= far_factor * far_factor * h2:
-                    sk = distant(xi, at(x, a), at(x, b), at(x, c),
-                                 vec3(data[f, 4], data[f, 5], data[f, 6]), data[f, 7])
-                else:
-                    # rotate the corners (keeping the orientation) so that the one at / nearest x_i is first
-                    da, db, dc = (xi - at(x, a)).norm_sqr(), (xi - at(x, b)).norm_sqr(), (xi - at(x, c)).norm_sqr()
-                    r = 0
-                    if db < da and db <= dc:
-                        r = 1
-                    elif dc < da and dc < db:
-                        r = 2
-                    a, b, c = faces[f, r], faces[f, (r + 1) % 3], faces[f, (r + 2) % 3]
-                    if a == i:
-                        sk = singular(at(x, a), at(x, b), at(x, c), gauss)
-                    elif dist2 < near_factor * near_factor * h2:
-                        sk = near(xi, at(x, a), at(x, b), at(x, c), gauss)
-                    else:
-                        sk = far(xi, at(x, a), at(x, b), at(x, c))
-                S[i, a] = S[i, a] + sk[0, 0]
-                S[i, b] = S[i, b] + sk[0, 1]
-                S[i, c] = S[i, c] + sk[0, 2]
-                H[i, a] = H[i, a] + sk[1, 0]
-                H[i, b] = H[i, b] + sk[1, 1]
-                H[i, c] = H[i, c] + sk[1, 2]
+            for j in range(n):      # every face by the edge-midpoint rule, edge jv (j < v) to j and v ...
+                sk_j = ti.Vector.zero(dtype, 2)
+                for e in range(edge_starts[j], edge_starts[j + 1]):
+                    sk = edge(xi, at(edata, e), edata[e, 3], vec3(edata[e, 4], edata[e, 5], edata[e, 6]))
+                    v = edges[e, 1]
+                    S[i, v] = S[i, v] + sk[0]       # (plain stores: a `+=` on an ndarray is atomic)
+                    H[i, v] = H[i, v] + sk[1]
+                    sk_j += sk
+                S[i, j] = S[i, j] + sk_j[0]
+                H[i, j] = H[i, j] + sk_j[1]
+            for k in range(starts.shape[0] - 1):  # ... then the near ones again by a finer rule
+                if (xi - at(clusters, k)).norm() < clusters[k, 3]:
+                    for t in range(starts[k], starts[k + 1]):
+                        f = order[t]
+                        h2 = data[f, 3]
+                        dist2 = (xi - at(data, f)).norm_sqr()
+                        if dist2 < far_factor * far_factor * h2:
+                            sk, a, b, c = finer(i, xi, x, faces, f, gauss, near_factor, dist2, h2)
+                            sk -= midpoint(xi, at(x, a), at(x, b), at(x, c),
+                                           vec3(data[f, 4], data[f, 5], data[f, 6]), data[f, 7])
+                            for m in ti.static(range(3)):
+                                v = (a, b, c)[m]
+                                S[i, v] = S[i, v] + sk[0, m]
+                                H[i, v] = H[i, v] + sk[1, m]
             row = ti.cast(0.0, dtype)
             for j in range(n):
                 row += H[i, j]
             H[i, i] -= row          # the jump term c_i = −Σ_j K_ij
 
-    return face_data, assemble
+    return face_data, edge_data, cluster_data, assemble
+
+
+def _clusters(points, size: int = 32):
+    """(order, starts): the points' indices grouped into clusters of at most `size` by halving
+    along the widest axis; cluster k is order[starts[k]:starts[k + 1]]."""
+    order, starts = [], [0]
+
+    def split(idx):
+        if len(idx) <= size:
+            order.extend(idx)
+            starts.append(len(order))
+            return
+        p = points[idx]
+        idx = idx[np.argsort(p[:, np.argmax(p.max(0) - p.min(0))], kind="stable")]
+        split(idx[:len(idx) // 2])
+        split(idx[len(idx) // 2:])
+
+    split(np.arange(len(points)))
+    return np.array(order, np.int32), np.array(starts, np.int32)
+
+
+def _edge_faces(faces):
+    """(edges (E, 2), offsets (E+1,), faces (2E,)): each unique edge and the faces along it, CSR."""
+    key = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    edges, inverse = np.unique(key, axis=0, return_inverse=True)
+    inverse = inverse.ravel()
+    order = np.argsort(inverse, kind="stable")
+    offsets = np.zeros(len(edges) + 1, np.int32)
+    np.cumsum(np.bincount(inverse, minlength=len(edges)), out=offsets[1:])
+    c = lambda a: np.ascontiguousarray(a, np.int32)
+    return c(edges), c(offsets), c(order // 3)
+
+
+@cache
+def _blas():
+    """numpy's and scipy's BLAS, which GMRES runs on one thread: its products are memory-bound,
+    and a busy second core makes OpenBLAS's threads wait on each other (5x slower under load)."""
+    return ThreadpoolController()
+
+
+def _preconditioner(block):
+    """GMRES's preconditioner for a block: its lagged LU (float32) where it has one, else Jacobi."""
+    n = len(block["S"])
+    if block["lu"] is None:
+        diag = np.diag(block["S"]).astype(np.float64)
+        return spla.LinearOperator((n, n), matvec=lambda v: v / diag, dtype=np.float64)
+    lu = block["lu"]
+    return spla.LinearOperator((n, n), dtype=np.float64, matvec=lambda v: sla.lu_solve(
+        lu, v.astype(np.float32), check_finite=False).astype(np.float64))
 
 
 def _np_dtype(dtype):
@@ -127,16 +236,20 @@ class DtN:
         self.topology, self.dtype, self.rtol, self.near = topology, dtype, float(rtol), float(near)
         self.far = max(float(far), 1.0)   # incident triangles always take the singular rule
         self._np = _np_dtype(dtype)
-        self._face_data, self._assemble = _assemble_kernel(dtype)
+        self._face_data, self._edge_data, self._cluster_data, self._assemble = _assemble_kernel(dtype)
         self._gauss = gauss01(gauss_order).astype(self._np)
         self.blocks = []
         for d in range(topology.n_droplets):
             (v0, v1), (f0, f1) = topology.vertex_ranges[d], topology.face_ranges[d]
             n = v1 - v0
             faces = np.ascontiguousarray(topology.faces[f0:f1] - v0, np.int32)
+            edges, offsets, edge_faces = _edge_faces(faces)
             self.blocks.append(dict(v=(v0, v1), faces=faces, S=np.zeros((n, n), self._np),
-                                    H=np.zeros((n, n), self._np), diag=np.ones(n),
-                                    data=np.zeros((len(faces), 8), self._np)))
+                                    H=np.zeros((n, n), self._np), lu=None,
+                                    data=np.zeros((len(faces), 8), self._np), edges=edges,
+                                    edge_offsets=offsets, edge_faces=edge_faces,
+                                    edata=np.zeros((len(edges), 7), self._np), order=None,
+                                    edge_starts=np.searchsorted(edges[:, 0], np.arange(n + 1)).astype(np.int32)))
         self.q = np.zeros(topology.n_vertices)
         self.iterations = 0
 
@@ -146,8 +259,13 @@ class DtN:
             v0, v1 = b["v"]
             xd = np.ascontiguousarray(x[v0:v1], self._np)
             self._face_data(xd, b["faces"], b["data"])
-            self._assemble(xd, b["faces"], b["data"], self._gauss, self.near, self.far, b["S"], b["H"])
-            b["diag"] = np.diag(b["S"]).astype(np.float64)
+            if b["order"] is None:    # clusters from the first shape; their bounds follow the motion
+                b["order"], b["starts"] = _clusters(b["data"][:, :3])
+                b["clusters"] = np.zeros((len(b["starts"]) - 1, 4), self._np)
+            self._edge_data(xd, b["edges"], b["edge_offsets"], b["edge_faces"], b["data"], b["edata"])
+            self._cluster_data(b["data"], b["order"], b["starts"], self.far, b["clusters"])
+            self._assemble(xd, b["faces"], b["data"], b["edges"], b["edge_starts"], b["edata"], b["order"], b["starts"],
+                           b["clusters"], self._gauss, self.near, self.far, b["S"], b["H"])
 
     def solve(self, phi, guess=None) -> np.ndarray:
         """q with S q = H φ for the last assembled positions; GMRES starts from `guess` (default:
@@ -159,23 +277,29 @@ class DtN:
         def count(_):
             self.iterations += 1
 
-        for b in self.blocks:
-            v0, v1 = b["v"]
-            S, rhs = b["S"], b["H"] @ phi[v0:v1].astype(self._np)
-            if not np.any(rhs):
-                q[v0:v1] = 0.0
-                continue
-            n, diag = len(rhs), b["diag"]
-            A = spla.LinearOperator((n, n), matvec=lambda v, S=S: S @ v.astype(S.dtype), dtype=np.float64)
-            M = spla.LinearOperator((n, n), matvec=lambda v, d=diag: v / d, dtype=np.float64)
-            sol, info = spla.gmres(A, rhs.astype(np.float64), x0=q[v0:v1], rtol=self.rtol, atol=0.0,
-                                   restart=min(n, 100), maxiter=20, M=M, callback=count,
-                                   callback_type="pr_norm")
-            if info < 0 or not np.all(np.isfinite(sol)):
-                raise FloatingPointError(f"GMRES failed (info {info}) on a droplet of {n} vertices")
-            q[v0:v1] = sol
+        with _blas().limit(limits=1, user_api="blas"):
+            for b in self.blocks:
+                self._solve_block(b, phi, q, count)
         self.q = q
         return q.copy()
+
+    def _solve_block(self, b, phi, q, count) -> None:
+        """GMRES on one droplet, into q; a slow solve factorises S for the next ones."""
+        v0, v1 = b["v"]
+        S, rhs = b["S"], b["H"] @ phi[v0:v1].astype(self._np)
+        if not np.any(rhs):
+            q[v0:v1] = 0.0
+            return
+        n, before = len(rhs), self.iterations
+        A = spla.LinearOperator((n, n), matvec=lambda v, S=S: S @ v.astype(S.dtype), dtype=np.float64)
+        sol, info = spla.gmres(A, rhs.astype(np.float64), x0=q[v0:v1], rtol=self.rtol, atol=0.0,
+                               restart=min(n, 100), maxiter=20, M=_preconditioner(b), callback=count,
+                               callback_type="pr_norm")
+        if info < 0 or not np.all(np.isfinite(sol)):
+            raise FloatingPointError(f"GMRES failed (info {info}) on a droplet of {n} vertices")
+        if self.iterations - before > REFACTOR:
+            b["lu"] = sla.lu_factor(S.astype(np.float32), overwrite_a=True, check_finite=False)
+        q[v0:v1] = sol
 
     def __call__(self, x, phi, guess=None) -> np.ndarray:
         self.assemble(x)
