@@ -41,6 +41,7 @@ from .bem_quadrature import FAR, GAUSS_ORDER, NEAR, gauss01, rules
 from .errors import BadInput
 
 MAX_VERTICES = 5000
+ROWS = 4         # rows the far-field pass computes together
 REFACTOR = 10    # a solve needing more GMRES iterations than this factorises S for the next solves
 
 
@@ -133,25 +134,42 @@ def _assemble_kernel(dtype):
         return sk, a, b, c
 
     @ti.kernel
-    def assemble(x: arr, faces: int2, data: arr, edges: int2, edge_starts: ints, edata: arr, order: ints, starts: ints,
+    def far_field(x: arr, edges: int2, edge_starts: ints, edata: arr, S: arr, H: arr):
+        """Rows S_i·, H_i· by the edge-midpoint rule over every edge jv (j < v), added to j and v;
+        ROWS rows at a time, so that each edge's data is read once for all of them (a last, short
+        block repeats row n − 1 and writes it once)."""
+        n = x.shape[0]
+        for block in range((n + ROWS - 1) // ROWS):
+            rows = ti.Vector([ti.min(block * ROWS + r, n - 1) for r in ti.static(range(ROWS))])
+            for j in range(n):
+                for r in ti.static(range(ROWS)):
+                    S[rows[r], j] = 0.0
+                    H[rows[r], j] = 0.0
+            for j in range(n):
+                sk_j = ti.Matrix.zero(dtype, ROWS, 2)
+                for e in range(edge_starts[j], edge_starts[j + 1]):
+                    m, w, g = at(edata, e), edata[e, 3], vec3(edata[e, 4], edata[e, 5], edata[e, 6])
+                    v = edges[e, 1]
+                    for r in ti.static(range(ROWS)):
+                        sk = edge(at(x, rows[r]), m, w, g)
+                        sk_j[r, 0] += sk[0]
+                        sk_j[r, 1] += sk[1]
+                        if block * ROWS + r < n:    # (plain stores: a `+=` on an ndarray is atomic)
+                            S[rows[r], v] = S[rows[r], v] + sk[0]
+                            H[rows[r], v] = H[rows[r], v] + sk[1]
+                for r in ti.static(range(ROWS)):
+                    if block * ROWS + r < n:
+                        S[rows[r], j] = S[rows[r], j] + sk_j[r, 0]
+                        H[rows[r], j] = H[rows[r], j] + sk_j[r, 1]
+
+    @ti.kernel
+    def assemble(x: arr, faces: int2, data: arr, order: ints, starts: ints,
                  clusters: arr, gauss: arr, near_factor: dtype, far_factor: dtype, S: arr, H: arr):
+        """The near faces' share of the edge rule swapped for a finer rule, then the jump term."""
         n = x.shape[0]
         for i in range(n):
             xi = at(x, i)
-            for j in range(n):
-                S[i, j] = 0.0
-                H[i, j] = 0.0
-            for j in range(n):      # every face by the edge-midpoint rule, edge jv (j < v) to j and v ...
-                sk_j = ti.Vector.zero(dtype, 2)
-                for e in range(edge_starts[j], edge_starts[j + 1]):
-                    sk = edge(xi, at(edata, e), edata[e, 3], vec3(edata[e, 4], edata[e, 5], edata[e, 6]))
-                    v = edges[e, 1]
-                    S[i, v] = S[i, v] + sk[0]       # (plain stores: a `+=` on an ndarray is atomic)
-                    H[i, v] = H[i, v] + sk[1]
-                    sk_j += sk
-                S[i, j] = S[i, j] + sk_j[0]
-                H[i, j] = H[i, j] + sk_j[1]
-            for k in range(starts.shape[0] - 1):  # ... then the near ones again by a finer rule
+            for k in range(starts.shape[0] - 1):  # the faces near x_i, by the clusters' bounds
                 if (xi - at(clusters, k)).norm() < clusters[k, 3]:
                     for t in range(starts[k], starts[k + 1]):
                         f = order[t]
@@ -170,7 +188,7 @@ def _assemble_kernel(dtype):
                 row += H[i, j]
             H[i, i] -= row          # the jump term c_i = −Σ_j K_ij
 
-    return face_data, edge_data, cluster_data, assemble
+    return face_data, edge_data, cluster_data, far_field, assemble
 
 
 def _clusters(points, size: int = 32):
@@ -236,7 +254,7 @@ class DtN:
         self.topology, self.dtype, self.rtol, self.near = topology, dtype, float(rtol), float(near)
         self.far = max(float(far), 1.0)   # incident triangles always take the singular rule
         self._np = _np_dtype(dtype)
-        self._face_data, self._edge_data, self._cluster_data, self._assemble = _assemble_kernel(dtype)
+        self._face_data, self._edge_data, self._cluster_data, self._far_field, self._assemble = _assemble_kernel(dtype)
         self._gauss = gauss01(gauss_order).astype(self._np)
         self.blocks = []
         for d in range(topology.n_droplets):
@@ -264,8 +282,9 @@ class DtN:
                 b["clusters"] = np.zeros((len(b["starts"]) - 1, 4), self._np)
             self._edge_data(xd, b["edges"], b["edge_offsets"], b["edge_faces"], b["data"], b["edata"])
             self._cluster_data(b["data"], b["order"], b["starts"], self.far, b["clusters"])
-            self._assemble(xd, b["faces"], b["data"], b["edges"], b["edge_starts"], b["edata"], b["order"], b["starts"],
-                           b["clusters"], self._gauss, self.near, self.far, b["S"], b["H"])
+            self._far_field(xd, b["edges"], b["edge_starts"], b["edata"], b["S"], b["H"])
+            self._assemble(xd, b["faces"], b["data"], b["order"], b["starts"], b["clusters"], self._gauss,
+                           self.near, self.far, b["S"], b["H"])
 
     def solve(self, phi, guess=None) -> np.ndarray:
         """q with S q = H φ for the last assembled positions; GMRES starts from `guess` (default:
