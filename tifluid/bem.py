@@ -15,9 +15,10 @@ H·1 = 0 exactly (a constant φ has no flux); on a faceted mesh it is 0.42–0.4
 for near, 7 points for far triangles, edge midpoints for the rest). Each droplet is its own interior
 problem, so the matrices are per droplet (a block diagonal).
 
-q = S⁻¹Hφ is solved by GMRES (scipy), warm started from the last solution and preconditioned by a
-lagged LU: a solve that needs more than REFACTOR iterations (the first, on Jacobi) factorises its S
-in float32 for the solves after it, which then take 3–10 iterations while the shape moves little.
+q = S⁻¹Hφ is solved by GMRES (scipy), warm started from the last solution and right-preconditioned
+(so that its residual is the true one) by a lagged LU: a solve that needs more than REFACTOR
+iterations (the first, on Jacobi) factorises its S for the solves after it, which then take 3–6
+iterations for tens of steps while the shape moves little.
 BLAS runs on one thread there: the products are memory-bound, and OpenBLAS's threads slow down
 several-fold when the other core is busy.
 
@@ -230,14 +231,12 @@ def _blas():
 
 
 def _preconditioner(block):
-    """GMRES's preconditioner for a block: its lagged LU (float32) where it has one, else Jacobi."""
-    n = len(block["S"])
+    """v ↦ M⁻¹v for a block: its lagged LU where it has one, else Jacobi."""
     if block["lu"] is None:
         diag = np.diag(block["S"]).astype(np.float64)
-        return spla.LinearOperator((n, n), matvec=lambda v: v / diag, dtype=np.float64)
+        return lambda v: v / diag
     lu = block["lu"]
-    return spla.LinearOperator((n, n), dtype=np.float64, matvec=lambda v: sla.lu_solve(
-        lu, v.astype(np.float32), check_finite=False).astype(np.float64))
+    return lambda v: sla.lu_solve(lu, v, check_finite=False)
 
 
 def _np_dtype(dtype):
@@ -309,16 +308,21 @@ class DtN:
         if not np.any(rhs):
             q[v0:v1] = 0.0
             return
-        n, before = len(rhs), self.iterations
-        A = spla.LinearOperator((n, n), matvec=lambda v, S=S: S @ v.astype(S.dtype), dtype=np.float64)
-        sol, info = spla.gmres(A, rhs.astype(np.float64), x0=q[v0:v1], rtol=self.rtol, atol=0.0,
-                               restart=min(n, 100), maxiter=20, M=_preconditioner(b), callback=count,
-                               callback_type="pr_norm")
-        if info < 0 or not np.all(np.isfinite(sol)):
-            raise FloatingPointError(f"GMRES failed (info {info}) on a droplet of {n} vertices")
+        # right-preconditioned GMRES on the correction, S M⁻¹ z = rhs − S q0, q = q0 + M⁻¹ z: its
+        # residual is the true one, so one pass meets the tolerance
+        n, before, q0, M = len(rhs), self.iterations, q[v0:v1], _preconditioner(b)
+        r0 = rhs.astype(np.float64) - S @ q0.astype(S.dtype)
+        tol = self.rtol * np.linalg.norm(rhs)
+        if np.linalg.norm(r0) > tol:
+            A = spla.LinearOperator((n, n), matvec=lambda z: S @ M(z).astype(S.dtype), dtype=np.float64)
+            z, info = spla.gmres(A, r0, rtol=0.0, atol=tol, restart=min(n, 100), maxiter=20, callback=count,
+                                 callback_type="pr_norm")
+            sol = q0 + M(z)
+            if info < 0 or not np.all(np.isfinite(sol)):
+                raise FloatingPointError(f"GMRES failed (info {info}) on a droplet of {n} vertices")
+            q[v0:v1] = sol
         if self.iterations - before > REFACTOR:
-            b["lu"] = sla.lu_factor(S.astype(np.float32), overwrite_a=True, check_finite=False)
-        q[v0:v1] = sol
+            b["lu"] = sla.lu_factor(S.astype(np.float64), check_finite=False)
 
     def __call__(self, x, phi, guess=None) -> np.ndarray:
         self.assemble(x)
