@@ -101,3 +101,22 @@ def test_refuses_meshes_above_the_limit():
     v, f = meshes.icosphere(5)                            # 10242 vertices
     with pytest.raises(BadInput, match=str(bem.MAX_VERTICES)):
         bem.DtN(Topology.of(f, len(v)))
+
+
+def test_fast_far_field_agrees_with_seven_points_everywhere():
+    # the edge-midpoint far field, the near faces found through clusters, and the lagged LU, against
+    # the 7-point rule on every triangle (far=1e9) solved directly, on a squashed, twisted sphere
+    # whose faces are shuffled (so the clusters are not the mesh's own face order)
+    v, f = meshes.icosphere(2)
+    f = f[np.random.default_rng(1).permutation(len(f))]
+    x = v * [1.0, 0.8, 0.6]
+    x[:, 0] += 0.3 * x[:, 2] ** 2
+    phi = solid_harmonics(x)[3]
+    d = bem.DtN(Topology.of(f, len(x)))
+    q = d(x, phi)
+    q = d(x * 1.0001, phi) * 1.0001           # second solve: the lagged LU preconditions it
+    ref = bem.DtN(Topology.of(f, len(x)), far=1e9)
+    ref.assemble(x)
+    S, H = ref.blocks[0]["S"], ref.blocks[0]["H"]
+    expected = np.linalg.solve(S, H @ phi)
+    assert np.linalg.norm(q - expected) / np.linalg.norm(expected) < 5e-4   # 2.5e-4; 8e-4 with far = 2
