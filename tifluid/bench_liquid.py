@@ -24,22 +24,23 @@ def _liquid(n_vertices, **kwargs):
 
 
 def step_ms(n_vertices: int, steps: int = 10) -> dict:
-    """Milliseconds per step (best of `steps`, after one warm-up step) of an l = 2 wobble, with the
-    share of BEM assembly and the GMRES iterations."""
+    """Milliseconds per step (best and mean of `steps`, after one warm-up step) of an l = 2 wobble,
+    with the share of BEM assembly and the GMRES iterations. The mean includes the occasional
+    refactorisation of the lagged preconditioner (see tifluid.bem) when one falls in the run."""
     _ti.init()
     v, _, liquid = _liquid(n_vertices)
     state = liquid.initial_state(v, mode=2, amplitude=0.03)
     liquid.step(state)
-    best, assemble = np.inf, np.inf
+    times, assemble = [], np.inf
     for _ in range(steps):
         t0 = time.perf_counter()
         liquid.step(state)
-        best = min(best, time.perf_counter() - t0)
+        times.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
         liquid.dtn.assemble(state.x)
         assemble = min(assemble, time.perf_counter() - t0)
-    return dict(vertices=n_vertices, ms_per_step=1e3 * best, ms_assembly=1e3 * assemble,
-                gmres_iterations=liquid.dtn.iterations)
+    return dict(vertices=n_vertices, ms_per_step=1e3 * min(times), ms_mean=1e3 * float(np.mean(times)),
+                ms_assembly=1e3 * assemble, gmres_iterations=liquid.dtn.iterations)
 
 
 def dtn_errors(n_vertices: int) -> dict:
