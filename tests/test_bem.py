@@ -63,7 +63,7 @@ def interior_solid_angle(v, f, i):
 
 @pytest.mark.parametrize("far, tol", [(bem.FAR, 5e-5), (1e9, 5e-6)])
 def test_jump_term_is_the_solid_angle(far, tol):
-    # the 3-point rule for distant triangles costs accuracy in Σ_j K_ij; 7 points everywhere (far=1e9) less
+    # the edge-midpoint rule beyond FAR costs accuracy in Σ_j K_ij; 7 points everywhere (far=1e9) less
     v, f = meshes.icosphere(2)
     d = bem.DtN(Topology.of(f, len(v)), far=far)
     d.assemble(v)

@@ -24,12 +24,13 @@ def _liquid(n_vertices, **kwargs):
 
 
 def step_ms(n_vertices: int, steps: int = 10) -> dict:
-    """Milliseconds per step (best and mean of `steps`, after one warm-up step) of an l = 2 wobble,
-    with the share of BEM assembly and the GMRES iterations. The mean includes the occasional
-    refactorisation of the lagged preconditioner (see tifluid.bem) when one falls in the run."""
+    """Milliseconds per step (best and mean of `steps`, after two warm-up steps: the first has φ = 0,
+    the second the cold GMRES and the first factorisation of the lagged preconditioner, see
+    tifluid.bem) of an l = 2 wobble, with the share of BEM assembly and the GMRES iterations."""
     _ti.init()
     v, _, liquid = _liquid(n_vertices)
     state = liquid.initial_state(v, mode=2, amplitude=0.03)
+    liquid.step(state)
     liquid.step(state)
     times, assemble = [], np.inf
     for _ in range(steps):
