@@ -78,8 +78,7 @@ class Driver:
         rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
         if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
             return False
-        from . import surface, upkeep
-        from .surgery import _assembled
+        from . import surface
 
         top, x, parts = self.scene.topology, self.state.x, []
         for d in range(top.n_droplets):
@@ -87,10 +86,14 @@ class Driver:
             if surface.min_angle(v, f) >= REMESH_BELOW:
                 parts.append(d)
                 continue
+            from . import upkeep
+
             u, g, mapping = upkeep.remesh(v, f, float(meshes.edge_lengths(v, f).mean()))
             parts.append((u, g, self.scene.droplets[d], mapping + top.vertex_ranges[d][0]))
         if all(isinstance(p, int) for p in parts):
             return False
+        from .surgery import _assembled  # manifold3d and gpytoolbox load only when needed
+
         x, topology, droplets, mapping = _assembled(x, top, self.scene.droplets, parts)
         self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
                             "vertices": topology.n_vertices})
