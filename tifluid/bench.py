@@ -245,6 +245,9 @@ def measure(quick: bool = False, log=lambda msg: None) -> dict:
     result["glass"] = bench_rows(quick)
     log("paper run")
     result["paper_run_s"] = paper_run_s()
+    from . import bench_physics
+
+    result["physics"] = bench_physics.measure(quick, log)
     return result
 
 
@@ -280,6 +283,9 @@ def table(result: dict) -> str:
     lines += [f"glass {g['size']}, {g['mesh']} ({g['triangles']} triangles): {g['ms_per_frame']:.1f} ms/frame"
               for g in result["glass"]]
     lines.append(f"paper preset end to end (100 steps, 100 PNGs, MP4): {result['paper_run_s']:.2f} s")
+    from .bench_physics import lines as physics_lines
+
+    lines += [""] + [f"{what}: {figure}" for what, figure in physics_lines(result.get("physics", {}))]
     return "\n".join(lines)
 
 
@@ -324,6 +330,9 @@ def markdown_table(result: dict) -> str:
          " / ".join(f"{fps:.0f}" for fps in result["viewer_fps"].values()) + " frames per second"),
         ("`paper` preset end to end (100 steps, 100 PNGs, MP4)", f"{result['paper_run_s']:.2f} s"),
     ]
+    from .bench_physics import lines as physics_lines
+
+    rows += physics_lines(result.get("physics", {}))
     if "relaxation" in result:
         r = result["relaxation"]
         rows.insert(5, (f"Barnes-Hut vs direct, {r['steps']} steps at N = {r['n']}",
