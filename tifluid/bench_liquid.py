@@ -82,7 +82,7 @@ def rayleigh(n_vertices: int, l: int = 2, eps: float = 0.03, periods: float = 1.
     t = np.array([r["time"] for r in rows])
     a = np.array([r[f"mode_l{l}"] for r in rows])
     energy = np.array([r["energy_total"] for r in rows])
-    volume = np.array([r["volume"] for r in rows])
+    volume = np.array([sum(r["volume"]) for r in rows])
     fit = lambda t, c, A, w, B: c + A * np.cos(w * t) + B * np.cos(2 * w * t)
     p, _ = curve_fit(fit, t, a, p0=[0.0, eps, 2 * np.pi / T, 0.0])
     drift = (energy - energy[0]) / (energy[0] - rest)

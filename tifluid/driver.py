@@ -19,7 +19,9 @@ class Driver:
             scene, state = build.scene(preset)
         self.integrator, state = build.integrator(preset, scene, state)
         self.scene, self.state = scene, state
-        self.limit = build.step_limit(preset, self.integrator)  # the run's last step
+        self.limit = build.step_limit(preset, self.integrator)  # the run's last step (by time: an estimate)
+        timed = preset.run.duration is not None and hasattr(self.integrator, "dt")
+        self.duration = preset.run.duration if timed else None
         self.previous = state.x.copy()  # positions at the last recorded row (for max_displacement)
         self._parts = None
         self.events: list = []  # merges and splits: step, time, ids, volumes
@@ -105,6 +107,15 @@ class Driver:
         self.state = state
         load = getattr(self.integrator, "load", None)
         load(state) if load else self.integrator.rebuild(self.scene, state)
+
+    @property
+    def finished(self) -> bool:
+        """The run's end: its steps, its simulated duration (dt may change at a merge), at most
+        max_steps, or a statics model's convergence."""
+        s = self.state
+        if self.duration is not None:
+            return s.time >= self.duration * (1 - 1e-12) or s.step >= self.preset.run.max_steps
+        return s.step >= self.limit or self.converged
 
     @property
     def converged(self) -> bool:

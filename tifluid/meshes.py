@@ -156,7 +156,12 @@ def load(path: str | os.PathLike):
         if not np.isfinite(mesh.vertices).all():  # before processing, which would drop them silently
             bad = int(np.argwhere(~np.isfinite(mesh.vertices))[0, 0])
             raise BadInput(f"{path}: vertex {bad} has a non-finite coordinate; expected finite numbers")
-        mesh.process()  # merge the duplicate corners of STL-like formats
+        if mesh.faces.min() < 0 or mesh.faces.max() >= len(mesh.vertices):
+            raise BadInput(f"{path}: a face refers to a vertex outside 0..{len(mesh.vertices) - 1}")
+        try:
+            mesh.process()  # merge the duplicate corners of STL-like formats
+        except Exception as exc:  # trimesh on a damaged file
+            raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
         vertices, faces = _out(mesh.vertices, mesh.faces)
         validate(vertices, faces, source=str(path))
     if signed_volume(vertices, faces) < 0:  # consistently wound but inside-out: turn it round

@@ -202,7 +202,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
     with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
         t0 = time.perf_counter()
         try:
-            while state.step < limit and not flag and not driver.converged:
+            while not driver.finished and not flag:
                 first = timings["first_step_s"] is None  # alone: it pays for compiling the kernels
                 stop = state.step + 1 if first else _next_stop(preset, state.step, chunk, limit, dt)
                 before, t = state.step, time.perf_counter()
@@ -221,7 +221,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
                     chunk = max(1, int(CHUNK_SECONDS * (state.step - before) / max(elapsed, 1e-9)))
                 bar.update(state.step - before)
                 frame = _frame_due(preset, state, book["frames"], dt)
-                last = state.step >= limit or driver.converged
+                last = driver.finished
                 t = time.perf_counter()
                 m = preset.output.metrics_every
                 if (state.step % m == 0 if m else frame) or last:
@@ -305,7 +305,7 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
         raise BadInput(f"{out}/run.json: missing or unreadable; cannot --resume") from None
     if before != preset.to_dict():
         raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
-    ck = checkpoint.read(out / "checkpoint.npz", max_step=driver.limit - 1)
+    ck = checkpoint.read(out / "checkpoint.npz", max_step=(preset.run.max_steps if driver.duration else driver.limit) - 1)
     if preset.forces.model == "paper" and ck["topology"].n_vertices != driver.scene.topology.n_vertices:
         raise BadInput(f"{out / 'checkpoint.npz'}: faces: expected the preset's mesh of "
                        f"{driver.scene.topology.n_vertices} vertices (the paper's model never remeshes)")

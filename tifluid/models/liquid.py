@@ -332,7 +332,7 @@ class Liquid:
         v0, v1 = self.topology.vertex_ranges[0]
         modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0)
         return dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
-                    energy_total=kinetic + surface_energy, volume=float(vol.sum()),
+                    energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
                     com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
                     com_velocity_z=com_velocity[2], mode_l2=modes[2], mode_l3=modes[3],
                     gmres_iterations=self.dtn.iterations)
