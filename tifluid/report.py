@@ -38,15 +38,14 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, evolver, fileio, metrics, presets, runner
-from .driver import Driver
-from .errors import BadInput, Diverged
-from .report_pages import (PLOTS, TABLE, contact_sheet, fmt, metric_rows, plot, png_bytes,  # noqa: F401
-                           summary_rows, to_html, to_markdown)
+from . import __version__, evolver, fileio, metrics, presets, report_physics, report_runs, runner
+from .errors import BadInput
+from .report_pages import (EVOLVER_ROW, PLOTS, TABLE, TENSION_ROW, contact_sheet, fmt, metric_rows,  # noqa: F401
+                           plot, png_bytes, summary_rows, to_html, to_markdown)
 
 DEFAULT_PRESET = "compare-topology"
 DEFAULT_CHECKPOINTS = [0, 100]
-REPORT_KEYS = ("members", "checkpoints", "evolver_iterations", "camera")
+REPORT_KEYS = ("members", "checkpoints", "evolver_iterations", "camera", "tension_max_steps")
 TOP_KEYS = ("name", "description", "report", "shared")
 
 # Thresholds from ../shared/notes/fr-droplet-study.md ("Test thresholds").
@@ -57,7 +56,6 @@ OBLATE = 0.9             # pole ratio at most this: flattened at the poles
 BUMPY = 0.03             # round axes but vertex radii varying more than this: tipped (the octasphere: 0.055)
 
 IMAGE_SIZE = 280  # square renders; the contact sheet tiles them
-SHEET_FRAMES = 8
 NOT_INSTALLED = "Surface Evolver not installed"
 CAMERAS = ("shared", "each")
 
@@ -73,6 +71,7 @@ class Settings:
     checkpoints: list = field(default_factory=lambda: list(DEFAULT_CHECKPOINTS))
     evolver_iterations: int = evolver.ITERATIONS
     camera: str = "shared"
+    tension_max_steps: int = report_runs.TENSION_MAX_STEPS
     sources: list = field(default_factory=list)
 
 
@@ -105,6 +104,11 @@ def _report_settings(settings: Settings, table: dict, where: str) -> list:
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
             raise BadInput(f"{where} evolver_iterations: expected an integer in [1, 100000], got {presets.shown(n)}")
         settings.evolver_iterations = n
+    if "tension_max_steps" in table:
+        n = table["tension_max_steps"]
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
+            raise BadInput(f"{where} tension_max_steps: expected an integer in [1, 100000], got {presets.shown(n)}")
+        settings.tension_max_steps = n
     if "camera" in table:
         if table["camera"] not in CAMERAS:
             raise BadInput(f"{where} camera: expected one of {', '.join(map(repr, CAMERAS))}, got {table['camera']!r}")
@@ -237,36 +241,6 @@ def table_row(row: dict, volume0: float, label) -> dict:
     return {"label": label, **_clean(values)}
 
 
-def simulate(member: Member, keep: set, progress: bool):
-    """Run one member: (rows, snapshots {step: vertices}, faces, status, message). The rows are
-    droplet 0's (a scene of several droplets renders whole; its table follows the first)."""
-    preset = member.preset
-    driver = Driver(preset)
-    faces = driver.faces
-    rows = [r for r in driver.rows() if r["droplet"] == driver.scene.topology.ids[0]]
-    snapshots = {0: driver.state.x}
-    status, message = "done", ""
-    bar = runner.progress_bar(progress, driver.limit, desc=member.name)
-    try:
-        while driver.state.step < driver.limit and not driver.converged:
-            driver.advance(1)
-            rows.append(driver.rows()[0])
-            if driver.state.step in keep:
-                snapshots[driver.state.step] = driver.state.x
-            bar.update(1)
-    except Diverged as exc:
-        status, message = "diverged", str(exc)
-    finally:
-        bar.close()
-        driver.close()
-    snapshots[rows[-1]["step"]] = driver.state.x
-    return rows, snapshots, np.asarray(faces), status, message
-
-
-def sheet_steps(final_step: int) -> list:
-    return sorted({int(round(s)) for s in np.linspace(0, final_step, SHEET_FRAMES)})
-
-
 # ------------------------------------------------------------------------------------------
 # Images
 # ------------------------------------------------------------------------------------------
@@ -288,13 +262,14 @@ def cameras(members: list, shapes: list, shared: bool) -> list:
     return out
 
 
-def render_member(member: Member, faces, shapes: dict, camera) -> dict:
-    """{key: image} for every shape (vertex array) in `shapes`, through one camera, wireframe on."""
+def render_member(member: Member, shapes: dict, camera) -> dict:
+    """{key: image} for every shape ((vertices, faces)) in `shapes`, through one camera, wireframe on."""
     from . import render
 
     style = runner.render_style(member.preset) | {"wireframe": True}
     with render.Renderer(IMAGE_SIZE, IMAGE_SIZE, ssaa=2) as renderer:
-        return {k: renderer.render(v, faces, camera, **style) for k, v in shapes.items()}
+        return {k: renderer.render(v, f, camera, **style) for k, (v, f) in shapes.items()}
+
 
 
 # ------------------------------------------------------------------------------------------
@@ -302,28 +277,53 @@ def render_member(member: Member, faces, shapes: dict, camera) -> dict:
 # ------------------------------------------------------------------------------------------
 
 def _evolver_entry(found, faces, final: dict, volume0: float, status: str) -> dict:
-    """Surface Evolver's result `found` (vertices, or None) from the spring model's final shape."""
+    """Surface Evolver's result `found` (vertices, or None) from the member's final shape."""
     if status != "ok":
         text = {"not installed": NOT_INSTALLED, "failed": "Surface Evolver did not finish (error or timeout)",
-                "skipped": "not run: the spring model diverged"}[status]
+                "skipped": "not run: the run diverged",
+                "liquid": "not run: a liquid's shape is in motion, not at an area minimum"}[status]
         return {"status": status, "text": text, "kind": None, "metrics": None, "table": None}
     m = _clean(metrics.shape_metrics(found, faces))
     v = verdict(m, final)
     return {"status": "ok", "text": v["text"], "kind": v["kind"], "metrics": m,
-            "table": table_row(m, volume0, "Surface Evolver")}
+            "table": table_row(m, volume0, EVOLVER_ROW)}
+
+
+TENSION_KEYS = (*metrics.FIELDS, "area", "area_excess", "volume_drift", "min_angle", "residual")
+
+
+def _tension_entry(run, volume0: float, model: str) -> dict:
+    """The surface-tension model's run on the member's start mesh (None: not run)."""
+    if run is None:
+        return {"status": "not run", "text": f"— (the member is the {model} model)", "kind": None,
+                "metrics": None, "table": None, "steps": None, "vertices": None}
+    first, last = _clean(run.first_rows[0]), _clean(run.first_rows[-1])
+    v = verdict(last, first)
+    how = {"converged": f"converged in {run.final} steps", "unconverged": f"not converged after {run.final} steps",
+           "diverged": f"diverged at step {run.final + 1}"}.get(run.status, f"{run.final} steps")
+    return {"status": run.status, "text": f"{v['text']} ({how})", "kind": v["kind"], "steps": run.final,
+            "vertices": len(run.snapshots[run.final].x), "metrics": {k: last.get(k) for k in TENSION_KEYS},
+            "table": table_row(last, volume0, TENSION_ROW)}
 
 
 def finding(members: list, evolver_used: bool) -> str:
-    """One sentence from the verdicts: which meshes the spring model deforms, and whether Evolver,
-    started from those deformed shapes, rounds them again."""
-    n = len(members)
-    bent = [m for m in members if m["verdict"]["kind"] != "round"]
+    """One sentence from the verdicts: which meshes the spring model deforms, and whether the
+    surface-tension model on the same mesh, and Evolver from the deformed shape, make them round."""
+    springs = [m for m in members if m["model"] == "paper"]
+    if not springs:
+        return f"{len(members)} members, physical models only: see each member's section."
+    n = len(springs)
+    bent = [m for m in springs if m["verdict"]["kind"] != "round"]
     text = f"Spring model: {n - len(bent)} of {n} meshes round"
     if bent:
         text += "; " + ", ".join(f"{m['name']} {m['verdict']['kind']}" for m in bent)
     text += "."
+    tension = [m for m in springs if m["tension"]["kind"] is not None]
+    if tension:
+        rounds = [m["name"] for m in tension if m["tension"]["kind"] == "round"]
+        text += f" Surface-tension model on the same meshes: {len(rounds)} of {len(tension)} round."
     if evolver_used:
-        ok = [m for m in members if m["evolver"]["kind"] is not None]
+        ok = [m for m in springs if m["evolver"]["kind"] is not None]
         rounds = [m for m in ok if m["evolver"]["kind"] == "round"]
         text += f" Surface Evolver, from each final shape: {len(rounds)} of {len(ok)} round."
         rounded = [m["name"] for m in bent if m["evolver"]["kind"] == "round"]
@@ -352,63 +352,95 @@ def make_report(preset_paths: list[str], out: Path, overrides=(), progress=True,
         return _write_report(settings, members, out, overrides, progress)
 
 
-def _write_report(settings, members, out: Path, overrides, progress) -> Path:
-    say = (lambda text: print(f"report: {text}", file=sys.stderr)) if progress else (lambda text: None)
-    use_evolver = evolver.available()
-    runs = []
+def _runs(settings, members, say, progress) -> list:
+    """Per member: (run, tension run or None, Evolver vertices or None, Evolver status, its seconds)."""
+    use_evolver, out = evolver.available(), []
     for member in members:
         p = member.preset
-        say(f"{member.name}: {p.run.steps} steps ({member.path})")
-        keep = set(settings.checkpoints) | set(sheet_steps(p.run.steps))
-        rows, snapshots, faces, status, message = simulate(member, keep, progress)
-        final = rows[-1]["step"]
-        found, e_status = None, "not installed"
-        if use_evolver and status == "done":
+        say(f"{member.name}: {p.forces.model} model ({member.path})")
+        run = report_runs.simulate(p, settings.checkpoints, progress, member.name)
+        tension = None
+        if p.forces.model == "paper":
+            say(f"{member.name}: the same mesh under surface tension, until it converges")
+            tension = report_runs.simulate(report_runs.tension_preset(p, settings.tension_max_steps), (), progress,
+                                           f"{member.name} (surface tension)")
+        found, e_status, e_wall = None, "not installed", None
+        if p.forces.model == "liquid":
+            e_status = "liquid"
+        elif use_evolver and run.status != "diverged":
             say(f"{member.name}: Surface Evolver from the final shape, {settings.evolver_iterations} iterations")
-            found = evolver.minimise(snapshots[final], faces, iterations=settings.evolver_iterations)
+            found, e_wall = report_runs.evolver_from(run.snapshots[run.final], settings.evolver_iterations)
             e_status = "ok" if found is not None else "failed"
         elif use_evolver:
             e_status = "skipped"
-        runs.append((rows, snapshots, faces, status, message, found, e_status))
+        out.append((run, tension, found, e_status, e_wall))
+    return out
 
-    shown = [sorted({s for s in sheet_steps(m.preset.run.steps) if s <= r[0][-1]["step"]} | {r[0][-1]["step"]})
-             for m, r in zip(members, runs)]
-    shapes = [[r[1][s] for s in steps] + ([r[5]] if r[5] is not None else []) for r, steps in zip(runs, shown)]
+
+def _write_report(settings, members, out: Path, overrides, progress) -> Path:
+    say = (lambda text: print(f"report: {text}", file=sys.stderr)) if progress else (lambda text: None)
+    use_evolver = evolver.available()
+    runs = _runs(settings, members, say, progress)
+    shown = [report_runs.sheet_steps(r[0]) for r in runs]
+    shapes = [[run.snapshots[s].x for s in steps] + [t.snapshots[t.final].x for t in [tension] if t]
+              + ([found] if found is not None else [])
+              for (run, tension, found, _, _), steps in zip(runs, shown)]
     views = cameras(members, shapes, shared=settings.camera == "shared")
     pngs, entries = {}, []
-    for member, (rows, snapshots, faces, status, message, found, e_status), steps, camera in zip(
-            members, runs, shown, views):
-        p, final, folder = member.preset, rows[-1]["step"], out / member.name
-        fileio.write_text(folder / "metrics.csv", runner.metrics_csv(rows))
-        fileio.write_bytes(folder / "final.ply", runner.ply_bytes(snapshots[final], faces))
-        images = render_member(member, faces, {s: snapshots[s] for s in set(steps) | {0}}
-                               | ({"evolver": found} if found is not None else {}), camera)
-        paths = {"first": f"{member.name}/first.png", "final": f"{member.name}/final.png",
-                 "sheet": f"{member.name}/sheet.png"}
+    for member, (run, tension, found, e_status, e_wall), steps, camera in zip(members, runs, shown, views):
+        p, final, name, folder = member.preset, run.final, member.name, out / member.name
+        last = run.snapshots[final]
+        fileio.write_text(folder / "metrics.csv", runner.metrics_csv([r for rows in run.rows for r in rows]))
+        fileio.write_bytes(folder / "final.ply", runner.ply_bytes(last.x, last.faces))
+        files = {"metrics": f"{name}/metrics.csv", "final_mesh": f"{name}/final.ply"}
+        todo = {s: (run.snapshots[s].x, run.snapshots[s].faces) for s in steps}
+        if found is not None:
+            todo["evolver"] = (found, last.faces)
+        if tension is not None:
+            t_last = tension.snapshots[tension.final]
+            todo["tension"] = (t_last.x, t_last.faces)
+            files |= {"tension_metrics": f"{name}/tension/metrics.csv", "tension_mesh": f"{name}/tension/final.ply"}
+            fileio.write_text(out / files["tension_metrics"],
+                              runner.metrics_csv([r for rows in tension.rows for r in rows]))
+            fileio.write_bytes(out / files["tension_mesh"], runner.ply_bytes(t_last.x, t_last.faces))
+        images = render_member(member, todo, camera)
+        paths = {"first": f"{name}/first.png", "final": f"{name}/final.png", "sheet": f"{name}/sheet.png"}
         pngs[paths["first"]], pngs[paths["final"]] = png_bytes(images[0]), png_bytes(images[final])
         pngs[paths["sheet"]] = png_bytes(contact_sheet([images[s] for s in steps]))
-        if found is not None:
-            paths["evolver"] = f"{member.name}/evolver.png"
-            pngs[paths["evolver"]] = png_bytes(images["evolver"])
+        for key in ("evolver", "tension"):
+            if key in images:
+                paths[key] = f"{name}/{key}.png"
+                pngs[paths[key]] = png_bytes(images[key])
 
-        clean = [_clean(r) for r in rows]
-        volume0 = rows[0]["volume"]
+        clean = [_clean(r) for r in run.first_rows]
+        volume0 = clean[0]["volume"]
         table = [table_row(clean[s], volume0, s) for s in settings.checkpoints if s < final] + [
             table_row(clean[final], volume0, final)]
         v = verdict(clean[final], clean[0])
-        if status == "diverged":
+        if run.status == "diverged":
             v["text"] = f"diverged at step {final + 1}; before that it {v['text']}"
-        entries.append({
-            "name": member.name, "preset": str(member.path), "description": p.description,
-            "vertices": len(snapshots[0]), "faces": len(faces), "steps": final, "requested_steps": p.run.steps,
-            "preset_steps": member.preset_steps,
-            "status": status, "message": message, "verdict": v, "table": table,
-            "evolver": _evolver_entry(found, faces, clean[final], volume0, e_status),
+        entry = {
+            "name": name, "preset": str(member.path), "description": p.description, "model": p.forces.model,
+            "vertices": len(run.snapshots[0].x), "faces": len(run.snapshots[0].faces), "steps": final,
+            "requested_steps": run.limit, "preset_steps": member.preset_steps,
+            "status": run.status, "message": run.message, "verdict": v, "table": table,
+            "tension": _tension_entry(tension, volume0, p.forces.model),
+            "evolver": _evolver_entry(found, last.faces, clean[final], volume0, e_status),
+            "times": {"run_s": run.wall_s, "tension_s": tension.wall_s if tension else None, "evolver_s": e_wall},
             "images": paths | {"sheet_steps": steps},
-            "camera": {"distance": camera.distance, "fov": camera.fov},
-            "files": {"metrics": f"{member.name}/metrics.csv", "final_mesh": f"{member.name}/final.ply"},
-            "series": {k: [r[k] for r in clean] for k in ("step", *metrics.FIELDS)},
-        })
+            "camera": {"distance": camera.distance, "fov": camera.fov}, "files": files,
+            "series": {k: [r.get(k) for r in clean] for k in ("step", *metrics.FIELDS)},
+            "events": run.events, "liquid": None, "droplets": None,
+        }
+        if p.forces.model == "liquid":
+            plots = (f"{name}/energy.png", f"{name}/modes.png")
+            entry["liquid"] = report_physics.liquid(run, p, plots)
+            pngs[plots[0]] = png_bytes(report_physics.energy_plot(run, p, name))
+            pngs[plots[1]] = png_bytes(report_physics.mode_plot(run, entry["liquid"], name))
+        if max(len(rows) for rows in run.rows) > 1:
+            entry["droplets"] = report_physics.droplets(run, p.forces.model == "liquid", f"{name}/droplets.png")
+            pngs[f"{name}/droplets.png"] = png_bytes(report_physics.droplet_plot(run, entry["droplets"], name))
+        entries.append(entry)
 
     report = {
         "name": settings.name, "description": settings.description, "version": __version__,
@@ -421,6 +453,12 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
                               "shape (same vertices and faces, topology fixed, conjugate gradient with vertex "
                               f"averaging, {settings.evolver_iterations} iterations)." if use_evolver else
                               NOT_INSTALLED + ": no true surface-tension reference.")},
+        "tension": {"max_steps": settings.tension_max_steps,
+                    "about": ("Surface tension: each spring-model member's start mesh under model = "
+                              "\"surface-tension\" (least area at exactly fixed volume, f64, mesh upkeep as "
+                              f"shipped), until it converges, at most {settings.tension_max_steps} steps.")},
+        "times_about": ("Wall times: each run whole in this process (building, kernel compilation on first "
+                        "use, stepping, metrics every step); Surface Evolver as its own process per droplet."),
         "camera": {"mode": settings.camera,
                    "about": ("Every image shares one camera distance and field of view, framed on the largest "
                              "shape shown, so sizes compare." if settings.camera == "shared" else
@@ -433,7 +471,7 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
         pngs[report["plots"][key]] = png_bytes(plot(entries, key, label, scale))
     for path, png in pngs.items():
         fileio.write_bytes(out / path, png)
-    fileio.write_json(out / "report.json", report)
+    fileio.write_json(out / "report.json", runner._plain(report))
     fileio.write_text(out / "report.md", to_markdown(report))
     fileio.write_text(out / "report.html", to_html(report, pngs))
     say(f"wrote {out / 'report.html'}")

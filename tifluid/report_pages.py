@@ -15,10 +15,12 @@ TABLE = (("pole_ratio", "pole ratio"), ("axis_ratio", "axis ratio"), ("sphericit
 PLOTS = (("pole_ratio", "pole ratio", "linear"), ("sphericity", "sphericity", "linear"),
          ("edge_cv", "edge-length variation (CV)", "linear"), ("max_displacement", "largest displacement", "log"))
 SHEET_COLUMNS = 4
-SUMMARY_HEAD = ("mesh", "vertices", "steps", "spring model (final)",
-                "Surface Evolver from the final shape (true surface tension)")
+SUMMARY_HEAD = ("mesh", "vertices", "steps", "the member's model (final)",
+                "surface-tension model on the same mesh", "Surface Evolver from the final shape (true surface tension)",
+                "wall time (s): run / tension / Evolver")
 METRIC_HEAD = ("mesh", "step") + tuple(label for _, label in TABLE)
 EVOLVER_ROW = "Surface Evolver"
+TENSION_ROW = "surface tension"
 
 
 def fmt(value) -> str:
@@ -79,8 +81,12 @@ def plot(members: list, key: str, label: str, scale: str) -> np.ndarray:
 
 
 def metric_rows(member: dict) -> list:
-    """The metrics table's rows for one member as cell texts: its steps, then Surface Evolver."""
+    """The metrics table's rows for one member as cell texts: its steps, then the surface-tension
+    model on the same mesh (a spring-model member), then Surface Evolver."""
     rows = [[member["name"], str(r["label"])] + [fmt(r[k]) for k, _ in TABLE] for r in member["table"]]
+    t = member["tension"]
+    if t["table"] is not None:
+        rows.append([member["name"], TENSION_ROW] + [fmt(t["table"][k]) for k, _ in TABLE])
     e = member["evolver"]
     if e["table"] is not None:
         rows.append([member["name"], EVOLVER_ROW] + [fmt(e["table"][k]) for k, _ in TABLE])
@@ -89,9 +95,18 @@ def metric_rows(member: dict) -> list:
     return rows
 
 
+def seconds(value) -> str:
+    return "—" if value is None else f"{value:.2f}"
+
+
+def times_text(m: dict) -> str:
+    t = m["times"]
+    return " / ".join(seconds(t[k]) for k in ("run_s", "tension_s", "evolver_s"))
+
+
 def summary_rows(report: dict) -> list:
-    return [[m["name"], str(m["vertices"]), str(m["steps"]), m["verdict"]["text"], m["evolver"]["text"]]
-            for m in report["members"]]
+    return [[m["name"], str(m["vertices"]), str(m["steps"]), m["verdict"]["text"], m["tension"]["text"],
+             m["evolver"]["text"], times_text(m)] for m in report["members"]]
 
 
 def rules(report: dict) -> str:
@@ -100,7 +115,8 @@ def rules(report: dict) -> str:
             f"{t['round_sphericity_min']} and radius deviation ≤ {t['round_radius_deviation_max']}; tipped = "
             f"round by its axes but radius deviation above that (corners stand out); prolate = pole ratio ≥ "
             f"{t['prolate_pole_ratio_min']}; oblate = pole ratio ≤ {t['oblate_pole_ratio_max']}; otherwise uneven. "
-            f"{report['evolver']['about']} {report['camera']['about']}")
+            f"{report['tension']['about']} {report['evolver']['about']} {report['times_about']} "
+            f"{report['camera']['about']}")
 
 
 def steps_note(m: dict) -> str:
@@ -118,7 +134,7 @@ table { border-collapse: collapse; margin: 8px 0 12px; }
 th, td { border: 1px solid #d0d7de; padding: 4px 9px; text-align: left; vertical-align: top; }
 th { background: #f3f5f7; }
 td.num { text-align: right; font-variant-numeric: tabular-nums; font-family: ui-monospace, monospace; }
-tr.evolver td { background: #f6fbf3; } tr.first td { border-top: 2px solid #8c959f; }
+tr.evolver td { background: #f6fbf3; } tr.tension td { background: #f3f7fd; } tr.first td { border-top: 2px solid #8c959f; }
 .round { color: #1a7f37; } .prolate, .oblate, .tipped { color: #b35900; } .uneven { color: #8250df; }
 .plots { display: grid; grid-template-columns: repeat(2, minmax(0, 1fr)); gap: 10px; }
 .plots img, .sheet img { width: 100%; height: auto; border: 1px solid #d0d7de; }
@@ -158,16 +174,16 @@ def to_html(report: dict, pngs: dict) -> str:
     parts.append(f"<h2>Summary</h2><p><b>{e(report['finding'])}</b></p>")
     parts.append("<table id=\"summary\"><thead><tr>" + _cells(SUMMARY_HEAD, head=True) + "</tr></thead><tbody>")
     for m, cells in zip(report["members"], summary_rows(report)):
-        kinds = {3: m["verdict"]["kind"], 4: m["evolver"]["kind"]}
+        kinds = {3: m["verdict"]["kind"], 4: m["tension"]["kind"], 5: m["evolver"]["kind"]}
         parts.append("<tr>" + _cells(cells, cls_for=lambda k, t: (
-            f' class="{kinds[k]}"' if kinds.get(k) else (' class="num"' if k in (1, 2) else ""))) + "</tr>")
+            f' class="{kinds[k]}"' if kinds.get(k) else (' class="num"' if k in (1, 2, 6) else ""))) + "</tr>")
     parts.append("</tbody></table>")
 
     parts.append("<h2>Shape metrics</h2><table id=\"metrics\"><thead><tr>" + _cells(METRIC_HEAD, head=True)
                  + "</tr></thead><tbody>")
     for m in report["members"]:
         for k, cells in enumerate(metric_rows(m)):
-            cls = "evolver" if cells[1] == EVOLVER_ROW else ("first" if k == 0 else "")
+            cls = {EVOLVER_ROW: "evolver", TENSION_ROW: "tension"}.get(cells[1], "first" if k == 0 else "")
             attr = f' class="{cls}"' if cls else ""
             if len(cells) == 3:  # Surface Evolver not run: one note across the metric columns
                 parts.append(f"<tr{attr}>{_cells(cells[:2])}<td colspan=\"{len(TABLE)}\">{e(cells[2])}</td></tr>")
@@ -190,6 +206,9 @@ def to_html(report: dict, pngs: dict) -> str:
                      f"{e(steps_note(m))}; preset {e(m['preset'])})</p>")
         figures = [_figure(pngs[img["first"]], f"{m['name']} at step 0", "step 0"),
                    _figure(pngs[img["final"]], f"{m['name']} at step {m['steps']}", f"step {m['steps']} (final)")]
+        if img.get("tension"):
+            figures.append(_figure(pngs[img["tension"]], f"{m['name']}: the surface-tension model on the same mesh",
+                                   f"surface tension, same start ({m['tension']['steps']} steps)"))
         if img.get("evolver"):
             figures.append(_figure(pngs[img["evolver"]], f"{m['name']}: Surface Evolver from the final shape",
                                    "Surface Evolver, from the final shape"))
@@ -198,6 +217,7 @@ def to_html(report: dict, pngs: dict) -> str:
         parts.append(f"<figure class=\"sheet\"><img src=\"{data_uri(pngs[img['sheet']])}\" alt=\"{e(m['name'])} at "
                      f"steps {steps}\"><figcaption>through the run: steps {steps} (left to right, top to bottom)"
                      "</figcaption></figure></div>")
+        parts += [_section_html(m[k]["section"], pngs) for k in ("liquid", "droplets") if m.get(k)]
     body = "\n".join(parts)
     return (f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{e(report['name'])} — tifluid report</title>\n<style>{CSS}</style>\n</head>\n"
@@ -229,10 +249,33 @@ def to_markdown(report: dict) -> str:
     for m in report["members"]:
         img = m["images"]
         pictures = f"![step 0]({img['first']}) ![step {m['steps']}]({img['final']})"
+        if img.get("tension"):
+            pictures += f" ![surface tension, same start]({img['tension']})"
         if img.get("evolver"):
             pictures += f" ![Surface Evolver from the final shape]({img['evolver']})"
         out += ["", f"## {m['name']}", "", f"**{m['verdict']['text']}**"
                 + (f" — {m['message']}" if m["message"] else ""), "",
                 f"{m['description']} ({m['vertices']} vertices, {steps_note(m)})", "", pictures, "",
                 f"Steps {', '.join(map(str, img['sheet_steps']))}:", "", f"![contact sheet]({img['sheet']})"]
+        out += [line for k in ("liquid", "droplets") if m.get(k) for line in _section_md(m[k]["section"])]
     return "\n".join(out) + "\n"
+
+
+def _section_html(section: dict, pngs: dict) -> str:
+    """A member's physics section (report_physics): title, sentences, a table, its plots."""
+    e = html.escape
+    parts = [f"<h3>{e(section['title'])}</h3>"] + [f"<p>{e(line)}</p>" for line in section["lines"]]
+    table = section["table"]
+    if table:
+        parts.append("<table class=\"events\"><thead><tr>" + _cells(table["head"], head=True) + "</tr></thead><tbody>"
+                     + "".join("<tr>" + _cells(r) + "</tr>" for r in table["rows"]) + "</tbody></table>")
+    parts.append("<div class=\"plots\">" + "".join(_figure(pngs[path], caption, caption)
+                                                   for path, caption in section["images"]) + "</div>")
+    return "\n".join(parts)
+
+
+def _section_md(section: dict) -> list:
+    out = ["", f"### {section['title']}", ""] + [line + "\n" for line in section["lines"]]
+    if section["table"]:
+        out += [_md_table(section["table"]["head"], section["table"]["rows"]), ""]
+    return out + [f"![{caption}]({path})" for path, caption in section["images"]]
