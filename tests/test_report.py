@@ -96,6 +96,10 @@ def test_html_tables_carry_the_json_numbers(default_report):
         for row in m["table"]:
             expected.append([m["name"], str(row["label"])] + [report.fmt(row[k]) for k, _ in report.TABLE])
             md_rows.append(expected[-1])
+        t = m["tension"]
+        if t["table"]:
+            expected.append([m["name"], "surface tension"] + [report.fmt(t["table"][k]) for k, _ in report.TABLE])
+            md_rows.append(expected[-1])
         e = m["evolver"]
         if e["table"]:
             expected.append([m["name"], "Surface Evolver"] + [report.fmt(e["table"][k]) for k, _ in report.TABLE])
@@ -110,7 +114,10 @@ def test_html_tables_carry_the_json_numbers(default_report):
         assert final["pole_ratio"] == m["series"]["pole_ratio"][-1]
         assert final["volume_ratio"] == pytest.approx(m["series"]["volume"][-1] / m["series"]["volume"][0])
     summary = [row for row in page.tables["summary"] if row[0] != "mesh"]
-    assert summary == [[m["name"], str(m["vertices"]), str(m["steps"]), m["verdict"]["text"], m["evolver"]["text"]]
+    def seconds(t):
+        return "—" if t is None else f"{t:.2f}"
+    assert summary == [[m["name"], str(m["vertices"]), str(m["steps"]), m["verdict"]["text"], m["tension"]["text"],
+                        m["evolver"]["text"], " / ".join(seconds(m["times"][k]) for k in ("run_s", "tension_s", "evolver_s"))]
                        for m in data["members"]]
     md = (html_path.parent / "report.md").read_text().splitlines()
     for row in md_rows:
@@ -118,7 +125,7 @@ def test_html_tables_carry_the_json_numbers(default_report):
 
 
 def images_per_member():
-    return 4 if evolver.available() else 3  # first, final, (Surface Evolver,) contact sheet
+    return 5 if evolver.available() else 4  # first, final, surface tension, (Surface Evolver,) contact sheet
 
 
 def test_every_image_is_embedded_and_also_written_for_the_markdown(default_report):
@@ -127,7 +134,7 @@ def test_every_image_is_embedded_and_also_written_for_the_markdown(default_repor
     folder = html_path.parent
     assert len(page.images) == len(report.PLOTS) + images_per_member() * len(data["members"])
     referenced = set(data["plots"].values()) | {m["images"][k] for m in data["members"]
-                                                for k in ("first", "final", "sheet", "evolver") if k in m["images"]}
+                                                for k in ("first", "final", "sheet", "evolver", "tension") if k in m["images"]}
     assert len(referenced) == len(page.images)
     written = {folder / path: (folder / path).read_bytes() for path in referenced}
     for src in page.images:
@@ -173,6 +180,34 @@ def test_verdicts_follow_the_numbers(default_report):
     assert members["icosphere"]["verdict"]["text"].startswith("stays round: sphericity 0.99")
     assert members["football-fixed"]["verdict"]["kind"] == "round"
     assert "Spring model: 2 of 4 meshes round; paper tipped, football prolate." in data["finding"]
+
+
+def test_the_surface_tension_column_rounds_the_same_meshes(default_report):
+    """Each spring-model member's start mesh under model = "surface-tension": its numbers are
+    those of its own final.ply (trimesh), it converges round (pole ratio within the issue's 1.005
+    on the UV sphere), keeps its volume, and every column's wall time is measured."""
+    html_path, data = default_report
+    members = by_name(data)
+    for name, m in members.items():
+        t = m["tension"]
+        assert t["status"] == "converged" and 0 < t["steps"] <= data["tension"]["max_steps"]
+        mesh_path = html_path.parent / m["files"]["tension_mesh"]
+        shape = independent_shape(mesh_path)
+        for key, value in shape.items():
+            assert t["table"][key] == pytest.approx(value, rel=1e-6), (name, key)
+        mesh = trimesh.load(mesh_path, process=False)
+        assert mesh.volume == pytest.approx(m["series"]["volume"][0], rel=1e-9)  # the start's, exactly
+        sphere = 4 * np.pi * (3 * mesh.volume / (4 * np.pi)) ** (2 / 3)
+        assert t["metrics"]["area_excess"] == pytest.approx(mesh.area / sphere - 1, rel=1e-6)
+        assert abs(t["metrics"]["volume_drift"]) < 1e-9
+        assert t["kind"] == "round" and shape["axis_ratio"] <= 1.005
+        times = m["times"]
+        assert times["run_s"] > 0 and times["tension_s"] > 0
+        assert (times["evolver_s"] is not None) == evolver.available()
+    assert members["football"]["tension"]["table"]["pole_ratio"] <= 1.005  # the spring model: >= 1.3
+    assert "Surface-tension model on the same meshes: 4 of 4 round." in data["finding"]
+    page = parse(html_path)
+    assert [r[0] for r in page.tables["summary"][1:]] == list(members)
 
 
 @pytest.mark.parametrize("values,kind,words", [
@@ -380,7 +415,7 @@ def test_a_real_browser_shows_the_report(default_report, tmp_path):
     result = json.loads(page.probe)
     assert result["broken"] == []
     assert result["images"] == len(report.PLOTS) + images_per_member() * len(data["members"])
-    assert result["rows"] == sum(len(m["table"]) + 1 for m in data["members"])
+    assert result["rows"] == sum(len(m["table"]) + 2 for m in data["members"])  # + surface tension, Evolver
 
 
 class ProbePage(HTMLParser):

@@ -151,7 +151,7 @@ def droplets(run, liquid_model: bool, plot_path: str) -> dict:
         else:
             what = f"{e['id']} → {' + '.join(map(str, e['ids']))}"
             vols = f"{e['volume']:.4g} → {' + '.join(f'{v:.4g}' for v in e['volumes'])}"
-        rows.append([e["kind"], str(e["step"]), f"{e['time']:.4g}", what, vols])
+        rows.append([e["kind"], str(e["step"]), f"{e['time']:.4g}" if liquid_model else "—", what, vols])
     remeshes = sum(e.get("kind") == "remesh" for e in run.events)
     lines = [f"Droplets: {counts[0]} at the start, {counts[-1]} at the end; "
              f"{len(events)} merge/split events" + (f", {remeshes} remeshes" if remeshes else "") + ".",
@@ -232,10 +232,12 @@ def droplet_plot(run, found: dict, name: str) -> np.ndarray:
     top.step(x, found["counts"], where="post", color="k", linewidth=1.6)
     top.set_ylabel("droplets")
     top.set_ylim(0, max(found["counts"]) + 0.5)
+    top.set_yticks(range(max(found["counts"]) + 1))
     top.set_title(f"{name}: droplets")
     for i, v in found["volumes"].items():
         pts = [(a, b) for a, b in zip(x, v) if b is not None]
-        bottom.plot(*zip(*pts), label=f"droplet {i}", linewidth=1.6)
+        bottom.plot(*zip(*pts), label=f"droplet {i}", linewidth=1.6, marker="o" if len(pts) < 30 else None,
+                    markersize=3)
     for e in found["events"]:
         for ax in (top, bottom):
             ax.axvline(e[key], color="0.45", linestyle="--", linewidth=1)
