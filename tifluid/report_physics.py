@@ -7,7 +7,8 @@
   - a least-squares fit of ε_l(t) = a·e^(−λt)·cos(ωt + φ) + c, giving T = 2π/ω and the
     amplitude decay rate λ, stated against Lamb's (l−1)(2l+1)ν/R² for a viscous member.
   R is the volume radius of the drop measured (after the last merge or split, if any), γ, ρ, ν
-  the preset's [fluid]. Where the run ends with several droplets no period is stated.
+  the preset's [fluid]. No period is stated where the run ends with several droplets or covers
+  less than MIN_SPAN periods (after the last merge).
 - A member with several droplets: the droplet count and each droplet's volume (by id, from its
   own mesh) over the run, and the merges and splits.
 
@@ -23,6 +24,7 @@ import numpy as np
 from .models.liquid import lamb_decay_rate, rayleigh_period
 
 TOPOLOGY_EVENTS = ("merge", "split")
+MIN_SPAN = 0.75  # periods of samples needed to state a measured period (two zero crossings)
 
 
 def zero_crossings(t, y) -> np.ndarray:
@@ -101,8 +103,12 @@ def liquid(run, preset, plot_paths: tuple) -> dict:
     lines = [f"Rayleigh's l = {l} period for R = {radius:.4g} m (the drop's volume radius), "
              f"γ = {f.surface_tension:g} N/m, ρ = {f.density:g} kg/m³: T_{l} = {period:.4g} s "
              "(vertical lines on the mode plot)."]
+    span = float(t[-1] - t[0])
     if several:
         lines.append("The run ends with several droplets: no period is stated.")
+    elif span < MIN_SPAN * period:
+        lines.append(f"The run covers {span / period:.2f} T_{l}" + (" after the last merge" if t[0] > 0 else "")
+                     + f": too short to measure the period (at least {MIN_SPAN} T_{l} needed).")
     else:
         out["crossing_period"], out["crossings"] = crossing_period(t, y)
         fit = damped_fit(t, y, period)
