@@ -7,7 +7,12 @@ member `metrics.csv` and `final.ply`. A folder that is not empty is refused unle
 
 Surface Evolver, when installed, starts from each member's *final* shape (the spring model's
 result) and minimises its area at that volume: where it rounds a deformed shape again, the
-deformation belongs to the spring model, not to surface tension. Every render of every member
+deformation belongs to the spring model, not to surface tension. Beside it, each spring-model
+member's start mesh runs under `model = "surface-tension"` until it converges (at most
+`report.tension_max_steps`): its final shape, its numbers, and each column's wall time (the run,
+the tension run, Evolver). A liquid member gets its energies and mode amplitudes over time with
+Rayleigh's period, its measured period and (viscous) decay rate; a member with several
+droplets, its droplet count, volumes and merges/splits (tifluid.report_physics). Every render of every member
 shares one camera distance and field of view (framed on the largest shape shown), so sizes
 compare across members; `report.camera = "each"` frames each member on its own.
 
@@ -20,6 +25,7 @@ shared by all of them::
     checkpoints = [0, 100]                       # table rows: these steps and the final one
     evolver_iterations = 500                     # Surface Evolver `g` steps (when installed)
     camera = "shared"                            # or "each": one framing per member
+    tension_max_steps = 200                      # the surface-tension column's cap
     [shared.run]                                 # applied to every member
     steps = 500
 
