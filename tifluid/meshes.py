@@ -292,3 +292,79 @@ def normalised(vertices, faces, radius: float = 1.0):
     volume, centroid, _ = solid_moments(vertices, faces)
     equal_volume_radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
     return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius), faces)
+
+
+MIN_LINE_VERTICES = 40  # the issue's floor for a cap's contact line (the base at 150° is small)
+LINE_GRADING = 0.3      # edge length grows by this much per unit distance from the contact line
+
+
+def cap_radius(theta_deg: float, volume: float) -> float:
+    """The radius R of the spherical cap of contact angle θ and `volume`:
+    V = πR³(2 − 3cosθ + cos³θ)/3."""
+    c = np.cos(np.radians(theta_deg))
+    return float((3 * volume / (np.pi * (2 - 3 * c + c**3))) ** (1 / 3))
+
+
+def spherical_cap(theta_deg: float, volume: float = 2 * np.pi / 3, n_vertices: int = 600,
+                  line_vertices: int | None = None):
+    """A drop resting on the plane z = 0 at contact angle θ: an OPEN disk (the free surface
+    only; its rim, the contact line, lies exactly on z = 0 and runs counter-clockwise seen from
+    +z), outward normals, scaled so that the discrete volume (divergence sum, origin on the
+    plane) is exactly `volume`. Rings of vertices from the line to the pole, zipped together;
+    the line has `line_vertices` (default: the uniform mesh's count, at least
+    MIN_LINE_VERTICES) and the edges grow away from it, so about `n_vertices` in all."""
+    if not 0 < theta_deg < 180:
+        raise ValueError(f"spherical_cap: theta_deg must lie in (0, 180), got {theta_deg}")
+    theta = np.radians(theta_deg)
+    R = cap_radius(theta_deg, volume)
+    base = R * np.sin(theta)
+
+    def rings(h_far):
+        lines = line_vertices or max(MIN_LINE_VERTICES, round(2 * np.pi * base / h_far))
+        h_line = 2 * np.pi * base / lines
+        size = lambda d: h_line + np.sign(h_far - h_line) * min(abs(h_far - h_line), LINE_GRADING * d)
+        d = [0.0]  # distance from the line along the meridian
+        while d[-1] < R * theta:
+            d.append(d[-1] + np.sqrt(3) / 2 * size(d[-1]))
+        d = np.array(d) * (R * theta / d[-1])  # the last ring is the pole
+        counts = [lines] + [max(3, round(2 * np.pi * R * np.sin(theta - s / R) / size(s))) for s in d[1:-1]] + [1]
+        return d, counts
+
+    lo, hi = 1e-3 * R, 2.0 * R  # the far edge length giving about n_vertices
+    for _ in range(60):
+        mid = np.sqrt(lo * hi)
+        lo, hi = (mid, hi) if sum(rings(mid)[1]) > n_vertices else (lo, mid)
+    d, counts = rings(hi)
+    points, starts = [], np.cumsum([0] + counts)
+    for k, (s, n) in enumerate(zip(d, counts)):
+        phi = theta - s / R  # polar angle from the top of the sphere
+        alpha = 2 * np.pi * (np.arange(n) + 0.5 * (k % 2)) / n
+        points.append(np.stack([R * np.sin(phi) * np.cos(alpha), R * np.sin(phi) * np.sin(alpha),
+                                np.full(n, R * (np.cos(phi) - np.cos(theta)))], axis=1))
+    v = np.vstack(points)
+    v[:counts[0], 2] = 0.0
+    faces = []
+    for k in range(len(counts) - 1):
+        faces += _zipped(starts[k], counts[k], k % 2, starts[k + 1], counts[k + 1], (k + 1) % 2)
+    f = np.array(faces)
+    v *= (volume / signed_volume(v, f)) ** (1 / 3)
+    return _out(v, f)
+
+
+def _zipped(a0, na, oa, b0, nb, ob):
+    """Triangles joining ring a (outer, na vertices from a0, angular offset oa/2 step) to ring b
+    (inner), both counter-clockwise: advance on whichever ring's next vertex comes first."""
+    if nb == 1:
+        return [[a0 + i, a0 + (i + 1) % na, b0] for i in range(na)]
+    ta = lambda i: (i + 0.5 * oa) / na
+    tb = lambda j: (j + 0.5 * ob) / nb
+    i = j = 0
+    out = []
+    while i < na or j < nb:
+        if j == nb or (i < na and ta(i + 1) < tb(j + 1)):
+            out.append([a0 + i % na, a0 + (i + 1) % na, b0 + j % nb])
+            i += 1
+        else:
+            out.append([a0 + i % na, b0 + (j + 1) % nb, b0 + j % nb])
+            j += 1
+    return out
