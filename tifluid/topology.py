@@ -94,3 +94,18 @@ class Topology:
     @cached_property
     def boundary_vertices(self) -> np.ndarray:
         return np.unique(self.boundary_edges)
+
+    @cached_property
+    def boundary_loops(self) -> tuple:
+        """Each rim as an ordered vertex loop (int64 array), edges running as in the faces; () if closed."""
+        nxt = dict(self.boundary_edges.tolist())
+        if len(nxt) != len(self.boundary_edges):
+            raise ValueError("topology: a boundary vertex starts two rim edges (a pinched rim)")
+        loops, left = [], set(nxt)
+        while left:
+            loop = [min(left)]
+            while nxt[loop[-1]] != loop[0]:
+                loop.append(nxt[loop[-1]])
+            left -= set(loop)
+            loops.append(np.array(loop, np.int64))
+        return tuple(loops)

@@ -25,11 +25,14 @@ import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
 from .. import surface, upkeep as upkeep_
+from .. import contact
+from . import wetting as wetting_
 from ..sparse import SymmetricSolver
 from ..errors import BadInput
 
 DTYPES = {"f32": np.float32, "f64": np.float64}
 MU_START, MU_MIN, MU_MAX = 1.0, 1e-8, 1e10
+MU_NORMAL = 1e-3  # on a wall, below this shift the steps move vertices along their normals only
 
 
 class SurfaceTension:
@@ -37,8 +40,6 @@ class SurfaceTension:
                  gamma: float = 1.0, max_retries: int = 30):
         if dtype not in DTYPES:
             raise BadInput(f"[run] dtype: expected one of {sorted(DTYPES)}, got {dtype!r}")
-        if scene.walls:
-            raise BadInput("[[walls]]: the surface-tension model has no walls yet; expected none")
         self.dtype = DTYPES[dtype]
         self.tolerance = float(tolerance)
         # f32 areas are only good to a few ulps: a smaller relative change cannot be seen
@@ -67,31 +68,35 @@ class SurfaceTension:
         self.last_change = np.inf
         self.quiet_steps = 0
         self.retries = 0
+        self.wetting = None  # made from the first positions seen (the volume origins need them)
 
     def step(self, state) -> None:
         x = self._cast(state.x)
-        ga, gv = surface.gradients(x, self.topology)
-        area, volume = surface.areas_volumes(x, self.topology)
+        wet = self._wetting(x)
+        ga, gv = self._gradients(x)
+        energies, volume = self._energies_volumes(x)
         if self.lam is None:
             self.lam = self._least_squares_lambda(ga, gv)
-        energy = area.sum()
-        ga, gv = ga.astype(np.float64), gv.astype(np.float64)
-        H = surface.lagrangian_hessian(x, self.faces, self.lam[self.face_droplet])
+        energy = energies.sum()
+        H = surface.lagrangian_hessian(x, self.faces, self.lam[self.face_droplet], wet.face_origins)
+        if wet.contacts:
+            H = H + wet.hessian(self.lam)
         P = self._metric(x)
         residual = -(ga - self.lam[self.topology.droplet][:, None] * gv).ravel()
         columns = self._droplet_columns(gv)
         self.retries = 0
         while True:
-            dx, dlam = self._solve(H + self.mu * P, residual, columns, self.target - volume)
-            x_new = self._project(self._cast(x + dx.reshape(-1, 3)), gv / self._mass(x)[:, None])
-            new_area, _ = surface.areas_volumes(x_new, self.topology)
-            if new_area.sum() <= energy * (1 + 8 * np.finfo(self.dtype).eps) or self.mu >= MU_MAX:
+            dx, dlam = self._solve(x, H + self.mu * P, residual, columns, self.target - volume)
+            moved = wet.snap(x + dx.reshape(-1, 3))
+            x_new = self._project(self._cast(moved), wet.tangential(gv / self._mass(x)[:, None]))
+            new_energy = self._energies_volumes(x_new)[0].sum()
+            if new_energy <= energy * (1 + 8 * np.finfo(self.dtype).eps) or self.mu >= MU_MAX:
                 break
             self.mu = min(MU_MAX, self.mu * 4)
             self.retries += 1
             if self.retries > self.max_retries:
                 break
-        self.last_change = (energy - new_area.sum()) / energy
+        self.last_change = (energy - new_energy) / energy
         self.lam = self.lam + dlam
         self.mu = max(MU_MIN, self.mu / 4)
         x_new = self._upkeep(x_new)
@@ -102,18 +107,25 @@ class SurfaceTension:
         self.converged = self.quiet_steps >= 3 or self._residual(state.x) < self.tolerance
 
     def metrics(self, state) -> dict:
+        """Per droplet where a list, the scene's where a number. `area_excess` is the energy over
+        the ideal's: the sphere of the droplet's volume, or the exact cap for a drop on one wall.
+        With walls, also per wall k (NaN for a droplet not on it): wall{k}_wetted_area,
+        _contact_angle (mean of the local fits at the line, degrees; _min, _max), _cap_height,
+        _base_radius (tifluid.contact)."""
         x = self._cast(state.x)
-        area, volume = surface.areas_volumes(x, self.topology)
-        sphere = 4 * np.pi * ((3 * volume / (4 * np.pi)) ** (2 / 3))
-        return {  # per droplet where a list; the scene's where a number
-            "energy": float(self.gamma * area.sum()),
+        wet = self._wetting(x)
+        area, _ = surface.areas_volumes(x, self.topology, wet.origins)
+        energies, volume = self._energies_volumes(x)
+        out = {
+            "energy": float(self.gamma * energies.sum()),
             "area": area.tolist(),
-            "area_excess": (area / sphere - 1).tolist(),
+            "area_excess": (energies / contact.ideal_energies(wet, volume) - 1).tolist(),
             "volume_drift": (volume / self.target - 1).tolist(),
             "min_angle": surface.min_angle(state.x, self.faces),
             "residual": float(self._residual(state.x)),
             "shift": float(self.mu),
         }
+        return out | contact.wall_metrics(state.x, self.topology, wet)
 
     def close(self) -> None:
         pass
@@ -138,8 +150,41 @@ class SurfaceTension:
             cols[3 * a:3 * b, d] = gv[a:b].ravel()
         return cols
 
-    def _solve(self, K, residual, columns, volume_gap):
-        """dx and δλ per droplet from one LU of K, the volume rows by Schur complements."""
+    def _wetting(self, x):
+        if self.wetting is None:
+            self.wetting = wetting_.Wetting(self.scene, x)
+        return self.wetting
+
+    def _energies_volumes(self, x):
+        """Per droplet (D,): the energy over γ (area, less cosθ·A_wet on walls) and the volume."""
+        wet = self._wetting(x)
+        area, volume = surface.areas_volumes(x, self.topology, wet.origins)
+        if not wet.contacts:
+            return area, volume
+        e, v = wet.energies_volumes(x, self.topology.n_droplets)
+        return area + e, volume + v
+
+    def _gradients(self, x):
+        """(∇E/γ, ∇V) as float64 (N, 3) each."""
+        wet = self._wetting(x)
+        ga, gv = (g.astype(np.float64) for g in surface.gradients(x, self.topology, wet.origins))
+        if not wet.contacts:
+            return ga, gv
+        ge, gw = wet.gradients(x)
+        return ga + ge, gv + gw
+
+    def _solve(self, x, K, residual, columns, volume_gap):
+        """dx and δλ per droplet from one LU of K, the volume rows by Schur complements; with
+        walls in the reduced basis B (x = x₀ + B·q), which keeps contact lines on their planes."""
+        B = None
+        if self.wetting.contacts:  # near the minimum (μ small) only normal moves: see Wetting.basis
+            B = self.wetting.basis(x, surface.vertex_normals(x, self.faces) if self.mu < MU_NORMAL else None)
+        if B is not None:
+            K, residual, columns = (B.T @ K @ B).tocsc(), B.T @ residual, B.T @ columns
+        dx, dlam = self._solve_full(K, residual, columns, volume_gap)
+        return (dx if B is None else B @ dx), dlam
+
+    def _solve_full(self, K, residual, columns, volume_gap):
         self.solver.factorise(K)
         sol = self.solver.solve(np.column_stack([residual, columns]))
         if not np.isfinite(sol).all():  # LDLᵀ without pivoting broke down: pivot with splu
@@ -151,11 +196,11 @@ class SurfaceTension:
     def _project(self, x, direction):
         """x with every droplet's volume restored by Newton along `direction` (N, 3)."""
         for _ in range(6):
-            _, volume = surface.areas_volumes(x, self.topology)
+            _, volume = self._energies_volumes(x)
             gap = self.target - volume
             if (np.abs(gap) <= 4 * np.finfo(self.dtype).eps * self.target).all():
                 break
-            gv = surface.gradients(x, self.topology)[1].astype(np.float64)
+            gv = self._gradients(x)[1]
             moved = np.asarray(x, np.float64)
             for d, (a, b) in enumerate(self.topology.vertex_ranges):
                 rate = np.einsum("ij,ij->", gv[a:b], direction[a:b])
@@ -169,16 +214,25 @@ class SurfaceTension:
                          for a, b in self.topology.vertex_ranges])
 
     def _residual(self, x):
-        """The largest normal-speed imbalance |κ_i − λ_d|·R_d/2 (0 at the discrete minimum)."""
-        ga, gv = surface.gradients(self._cast(x), self.topology)
-        kappa = surface.curvature(ga, gv)
+        """The largest normal-speed imbalance |κ_i − λ_d|·R_d/2 off the contact lines, and on them
+        the tangential force per length (Wetting.line_residual); 0 at the discrete minimum."""
+        wet = self._wetting(x)
+        ga, gv = self._gradients(self._cast(x))
         lam = self._least_squares_lambda(ga, gv) if self.lam is None else self.lam  # before the first step
-        return float((np.abs(kappa - lam[self.topology.droplet]) * self.vertex_radius / 2).max())
+        off = np.abs(surface.curvature(ga, gv) - lam[self.topology.droplet]) * self.vertex_radius / 2
+        off[wet.line] = 0
+        if not wet.contacts:
+            return float(off.max())
+        g = ga - lam[self.topology.droplet][:, None] * gv
+        return max(float(off.max()), wet.line_residual(x, g))
 
     def _upkeep(self, x):
         keep = self.upkeep
         if keep.smooth_below <= 0 or surface.min_angle(x, self.faces) >= keep.smooth_below:
             return x
-        smoothed = upkeep_.tangential_smoothing(x, self.faces, keep.smoothing, keep.iterations)
+        line = self.wetting.line
+        smoothed = upkeep_.tangential_smoothing(x, self.faces, keep.smoothing, keep.iterations,
+                                                fixed=line if len(line) else None)
         self.mu = max(self.mu, 1e-2)  # the smoothing moved it off the Newton path
-        return self._project(self._cast(smoothed), surface.vertex_normals(smoothed, self.faces))
+        normals = self.wetting.tangential(surface.vertex_normals(smoothed, self.faces))
+        return self._project(self._cast(smoothed), normals)
