@@ -103,3 +103,41 @@ def minimise(vertices, faces, iterations: int = ITERATIONS, timeout: float = TIM
     if not np.array_equal(rows[:, 0], np.arange(1, n + 1)):
         return None
     return rows[:, 1:].copy()
+
+
+def wall_datafile(vertices, faces, contact_angle: float, volume: float) -> str:
+    """An open drop on the plane z = 0 as an Evolver datafile in the style of its `mound.fe`:
+    the rim's vertices and edges on `constraint 1` (z = 0), whose edge energy integrand
+    −(−cosθ)·y dx adds −cosθ·A_wet along the line (the rim's edges run counter-clockwise seen
+    from +z, as in the faces), and a zero content integrand: the implied base on z = 0 holds no
+    volume (Evolver's body volume is ∫ z dx dy over the faces). One body at `volume`."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    key = np.sort(directed, axis=1)
+    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
+    rim = {tuple(e) for e in directed[counts[inverse.ravel()] == 1].tolist()}
+    on_line = {i for e in rim for i in e}
+    ids: dict = {}
+    edges: list = []
+    loops = []
+    for tri in f:
+        loop = []
+        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
+            key2 = (min(a, b), max(a, b))
+            if key2 not in ids:
+                edges.append((a, b) if (a, b) in rim else key2)  # a rim edge stored along the line
+                ids[key2] = len(edges)
+            loop.append(ids[key2] if edges[ids[key2] - 1] == (a, b) else -ids[key2])
+        loops.append(loop)
+    lines = [f"// written by tifluid: a drop on z = 0 at contact angle {contact_angle:g}, surface tension 1",
+             f"parameter angle = {contact_angle:.17g}", "#define WALLT (-cos(angle*pi/180))", "",
+             "constraint 1", "formula: z = 0", "energy:", "e1: -(WALLT*y)", "e2: 0", "e3: 0",
+             "content:", "c1: 0", "c2: 0", "c3: 0", "", "vertices"]
+    lines += [f"{i + 1} {x:.17g} {y:.17g} {z:.17g}" + (" constraint 1" if i in on_line else "")
+              for i, (x, y, z) in enumerate(v)]
+    lines += ["", "edges"] + [f"{i + 1} {a + 1} {b + 1}" + (" constraint 1" if (a, b) in rim else "")
+                              for i, (a, b) in enumerate(edges)]
+    lines += ["", "faces"] + [f"{i + 1} " + " ".join(map(str, loop)) for i, loop in enumerate(loops)]
+    lines += ["", "bodies", f"1 {' '.join(str(i + 1) for i in range(len(f)))} volume {volume:.17g}", ""]
+    return "\n".join(lines)

@@ -1,8 +1,8 @@
 """Closed triangle meshes for the droplet surface.
 
 Every function returns `(vertices, faces)`: float64 (N, 3) and int32 (F, 3), wound
-counter-clockwise seen from outside (outward normals), watertight, one component.
-Topology helpers (`edges`, `neighbour_csr`) are plain numpy too.
+counter-clockwise seen from outside (outward normals), watertight, one component; except `spherical_cap`, a drop on a wall: an open disk whose
+rim lies on z = 0 (`on_plane` moves it onto any wall). Topology helpers (`edges`, `neighbour_csr`) are plain numpy too.
 """
 from __future__ import annotations
 
@@ -368,3 +368,17 @@ def _zipped(a0, na, oa, b0, nb, ob):
             out.append([a0 + i % na, b0 + (j + 1) % nb, b0 + j % nb])
             j += 1
     return out
+
+
+def on_plane(vertices, point, normal):
+    """Vertices moved rigidly from the plane z = 0 (+z up) onto the plane through `point` with
+    unit `normal` (the origin goes to `point`, +z to `normal`): a cap placed on any wall."""
+    n = np.asarray(normal, np.float64) / np.linalg.norm(normal)
+    z = np.array([0.0, 0.0, 1.0])
+    axis, c = np.cross(z, n), float(z @ n)
+    if np.linalg.norm(axis) < 1e-12:
+        rotation = np.diag([1.0, np.sign(c), np.sign(c)])  # +z or a half turn about x
+    else:
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rotation = np.eye(3) + k + k @ k / (1 + c)  # Rodrigues: z onto n
+    return np.asarray(vertices, np.float64) @ rotation.T + np.asarray(point, np.float64)

@@ -15,6 +15,13 @@ float precision by Newton along M⁻¹∇V_d. A step is kept only if the energy 
 then μ ← μ/4; otherwise μ ← 4μ and the step is solved again. Nothing is tuned per mesh: μ
 starts at 1 (an H¹ step of one radius²) and adapts; every scale comes from R.
 
+Walls (tifluid.models.wetting): a droplet whose open rim rests on a wall adds −cosθ·A_wet to
+its energy (A_wet the shoelace area of the contact line) and keeps its volume origin on the
+wall. The Newton system is solved in a reduced basis B (x = x₀ + B·q): a line vertex slides
+across the line in the wall; below μ = MU_NORMAL every vertex of such a droplet moves along its
+normal only (Surface Evolver's `hessian_normal`), since near the minimum the tangential modes
+are near flat and would only bunch the faces at the line into slivers.
+
 Gradients and volumes come from Taichi kernels (tifluid.surface) in the model's dtype;
 sums are per face then fixed-order numpy, so runs are bit-reproducible.
 """
@@ -24,8 +31,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from .. import surface, upkeep as upkeep_
-from .. import contact
+from .. import contact, surface, upkeep as upkeep_
 from . import wetting as wetting_
 from ..sparse import SymmetricSolver
 from ..errors import BadInput
