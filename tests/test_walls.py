@@ -142,3 +142,31 @@ def test_energy_agrees_with_surface_evolver(theta):
     ours_before = SurfaceTension(scene).metrics(State(x))["energy"]
     assert ours_before == pytest.approx(before, rel=1e-12)  # the same functional, on the same mesh
     assert model.metrics(state)["energy"] == pytest.approx(after, rel=1e-3)
+
+
+def test_a_bridge_between_two_plates_at_90_degrees_is_a_cylinder():
+    """Two walls: a barrel between z = 0 and z = 1 settles to the cylinder of its volume, whose
+    energy is its side 2πrD; each rim meets its plate at 90°."""
+    v, f = meshes.tube(0.8, 1.0, rings=12, segments=40)
+    v[:, :2] *= (1 + 0.15 * np.sin(np.pi * v[:, 2]))[:, None]
+    walls = (Wall((0, 0, 0), (0, 0, 1), 90.0), Wall((0, 0, 1), (0, 0, -1), 90.0))
+    top = Topology.of(f, len(v))
+    # the barrel's volume, brute force: the mesh closed by a fan at each rim's centre
+    caps = [np.stack([np.roll(loop, -1), loop, np.full(len(loop), len(v) + k)], axis=1)
+            for k, loop in enumerate(top.boundary_loops)]
+    closed = np.vstack([v, [v[loop].mean(axis=0) for loop in top.boundary_loops]])
+    volume = meshes.signed_volume(closed, np.vstack([f, *caps]))
+    scene = Scene(top, (Droplet(0, volume),), walls)
+    model, state = SurfaceTension(scene), State(v)
+    while not model.converged and state.step < 40:
+        model.step(state)
+    assert model.converged
+    m = model.metrics(state)
+    r = np.sqrt(volume / np.pi)
+    radius = np.linalg.norm(state.x[:, :2], axis=1)
+    assert abs(radius.mean() / r - 1) < 3e-3 and radius.std() / r < 1e-4  # 40-gon inscribed: +0.2%
+    assert m["energy"] == pytest.approx(2 * np.pi * r, rel=2e-3)
+    assert abs(m["volume_drift"][0]) <= 1e-9
+    for k in (0, 1):
+        assert abs(m[f"wall{k}_contact_angle"][0] - 90) < 0.5
+        assert m[f"wall{k}_wetted_area"][0] == pytest.approx(np.pi * r**2, rel=5e-3)

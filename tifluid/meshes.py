@@ -370,6 +370,19 @@ def _zipped(a0, na, oa, b0, nb, ob):
     return out
 
 
+def tube(radius: float = 1.0, height: float = 1.0, rings: int = 12, segments: int = 40):
+    """An open cylinder from z = 0 to z = height (a liquid bridge between two plates): `rings` + 1
+    staggered rings of `segments` vertices, outward normals, two rims (on z = 0 and z = height)."""
+    points = []
+    for k, z in enumerate(np.linspace(0.0, height, rings + 1)):
+        alpha = 2 * np.pi * (np.arange(segments) + 0.5 * (k % 2)) / segments
+        points.append(np.stack([radius * np.cos(alpha), radius * np.sin(alpha), np.full(segments, z)], axis=1))
+    faces = []
+    for k in range(rings):
+        faces += _zipped(k * segments, segments, k % 2, (k + 1) * segments, segments, (k + 1) % 2)
+    return _out(np.vstack(points), np.array(faces))
+
+
 def on_plane(vertices, point, normal):
     """Vertices moved rigidly from the plane z = 0 (+z up) onto the plane through `point` with
     unit `normal` (the origin goes to `point`, +z to `normal`): a cap placed on any wall."""

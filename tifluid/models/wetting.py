@@ -11,13 +11,13 @@ liquid). With p_k the line's vertices, θ Young's angle and o the droplet's volu
 
 A droplet on one wall has o on the plane, so its base adds no volume (dist = 0). The line's
 vertices keep to their plane by a reduced basis (`basis`, x = x₀ + B·q): each slides along the
-line's in-plane normal, every other vertex has its 3 columns. Everything here is exact and A_wet is quadratic, so its
-Hessian is constant per topology.
+line's in-plane normal, every other vertex has its 3 columns (or, near the minimum, one: its
+normal). Several walls: each rim on its own wall (a bridge between two plates); a line vertex
+on two walls (a drop in a corner) is refused. A_wet is quadratic: its Hessian is exact and
+constant per topology.
 
-Measured (`metrics`), per wall: the wetted area, the cap height (largest distance from the
-wall), the base radius (mean distance of the line's vertices from their centroid) and the
-contact angle by a local quadratic fit at each line vertex (`contact_angles`): the first row
-of faces reads 0.5–3° low, since the discrete equilibrium sets the secant slope half a row in.
+The drop is measured by tifluid.contact (wetted area, local-fit contact angle, cap height,
+base radius, per wall).
 """
 from __future__ import annotations
 
@@ -41,13 +41,6 @@ class Contact:
     normal: np.ndarray
     cos: float          # cos of Young's angle
     dist: float         # the droplet's volume origin's distance from the wall
-
-
-def _frame(n):
-    """Two unit vectors spanning the plane of unit normal n."""
-    t1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
-    t1 /= np.linalg.norm(t1)
-    return t1, np.cross(n, t1)
 
 
 class Wetting:
