@@ -7,13 +7,14 @@ from __future__ import annotations
 
 import os
 import sys
+from dataclasses import replace
 
 import numpy as np
 
 from . import meshes, metrics, model
 from .errors import BadInput
 from .presets import Preset
-from .scene import BoxClamp, Droplet, Scene
+from .scene import BoxClamp, Droplet, Scene, Wall
 from .state import State
 from .topology import Topology
 
@@ -31,7 +32,9 @@ BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, mea
 
 def droplet_mesh(preset: Preset, spec, index: int = 0):
     """One droplet's start: generated or loaded, centred, scaled to `radius`, perturbed by the
-    run's seed (+ its index), moved to its `center`."""
+    run's seed (+ its index), moved to its `center`. Open meshes rest on the preset's walls."""
+    if spec.kind in ("cap", "bridge"):
+        return _wall_mesh(preset, spec)
     if spec.kind == "file":
         path = os.path.join(preset.base_dir, spec.path)
         vertices, faces = meshes.load(path)
@@ -47,6 +50,41 @@ def droplet_mesh(preset: Preset, spec, index: int = 0):
         vertices = vertices + noise * (spec.perturb * meshes.edge_lengths(vertices, faces).mean())
     center = getattr(spec, "center", (0.0, 0.0, 0.0))
     return (vertices + center if any(center) else vertices), faces
+
+
+def _wall_mesh(preset: Preset, spec):
+    """A cap (volume of the hemisphere of `radius`) on wall 0, at its point + `center`; or a bridge,
+    a barrel of the sphere of `radius`'s volume from wall 0 to wall 1 (parallel, facing)."""
+    walls = preset.walls
+    if spec.kind == "cap":
+        if not walls:
+            raise BadInput(f"{preset.source}: [mesh] kind = \"cap\": expected a [[walls]] table to rest on")
+        w = walls[0]
+        v, f = meshes.spherical_cap(spec.angle, 2 * np.pi / 3 * spec.radius**3, n_vertices=spec.vertices,
+                                    line_vertices=spec.line_vertices or None)
+        return meshes.on_plane(v, np.add(w.point, spec.center), w.normal), f
+    if len(walls) < 2 or np.dot(walls[0].normal, walls[1].normal) > -0.999:
+        raise BadInput(f"{preset.source}: [mesh] kind = \"bridge\": expected [[walls]] 0 and 1 parallel and "
+                       "facing each other")
+    height = float(np.dot(np.subtract(walls[1].point, walls[0].point), walls[0].normal))
+    if height <= 0:
+        raise BadInput(f"{preset.source}: [mesh] kind = \"bridge\": wall 1 must lie on wall 0's liquid side")
+    v, f = meshes.tube(1.0, height, rings=spec.rings, segments=spec.segments)
+    v[:, :2] *= (1 + 0.25 * (1 - (2 * v[:, 2:] / height - 1) ** 2))  # a barrel: something to settle from
+    v[:, :2] *= np.sqrt(4 / 3 * np.pi * spec.radius**3 / _closed_volume(v, f))  # the sphere's volume
+    return meshes.on_plane(v, np.add(walls[0].point, spec.center), walls[0].normal), f
+
+
+def _closed_volume(v, f) -> float:
+    """The volume an open mesh encloses with the walls: its rims closed by fans to their centroids."""
+    from .topology import Topology
+
+    points, faces = [v], [f]
+    for k, loop in enumerate(Topology.of(f, len(v)).boundary_loops):
+        centre = len(v) + k
+        points.append(v[loop].mean(axis=0, keepdims=True))
+        faces.append(np.stack([np.roll(loop, -1), loop, np.full(len(loop), centre)], axis=1))
+    return abs(meshes.signed_volume(np.vstack(points), np.vstack(faces)))
 
 
 def build_mesh(preset: Preset):
@@ -84,7 +122,14 @@ def scene(preset: Preset):
     topology = Topology.join([(f, len(v)) for v, f in parts])
     droplets = tuple(Droplet(k, float(metrics.solid_moments(v, f)[0]), tuple(spec.velocity))
                      for k, ((v, f), spec) in enumerate(zip(parts, specs)))
-    colliders = ()
+    walls = tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle) for w in preset.walls)
+    if walls:  # open drops: their volumes as the model measures them (origin on the wall, plus bases)
+        from .models.wetting import volumes
+
+        x = np.concatenate([v for v, _ in parts])
+        measured = volumes(Scene(topology, droplets, walls), x)
+        droplets = tuple(replace(d, volume=float(vol)) for d, vol in zip(droplets, measured))
+    colliders = walls
     if preset.forces.model == "paper":
         colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
         _check_fits(preset, parts, colliders[0].half)

@@ -51,6 +51,8 @@ PRESET_DIR = _preset_dir()
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "blob": ("subdivisions",), "file": ("path",),
+    # open meshes resting on walls (model = "surface-tension"): a cap on wall 0, a bridge from wall 0 to wall 1
+    "cap": ("angle", "vertices", "line_vertices"), "bridge": ("rings", "segments"),
 }
 # Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
 # device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
@@ -82,6 +84,9 @@ class Mesh:
     perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
     mode: int = spec(0, range=(0, 8), doc="a Legendre shape mode l on the start (0: none), about z")
     amplitude: float = spec(0.0, range=(-0.5, 0.5), doc="that mode's relative amplitude: r = R(1 + amplitude P_l(cos θ))")
+    angle: float = spec(90.0, range=(1.0, 179.0), doc="cap: the contact angle of the starting cap, degrees")
+    vertices: int = spec(600, range=(50, 200000), doc="cap: about this many vertices")
+    line_vertices: int = spec(0, range=(0, 100000), doc="cap: contact-line vertices (0: graded, at least 40)")
 
 
 MODELS = ("paper", "surface-tension", "liquid")
@@ -94,6 +99,14 @@ class Droplet(Mesh):
     velocity: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="initial velocity (models with inertia)")
     spin: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9),
                       doc="angular velocity in rad/s: refused, since potential flow carries no vorticity")
+
+
+@dataclass
+class Wall:
+    """One `[[walls]]` entry: a plane the liquid wets at Young's contact angle."""
+    point: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="a point of the plane")
+    normal: list = spec([0.0, 0.0, 1.0], range=(-1.0, 1.0), doc="its normal, into the liquid's side")
+    contact_angle: float = spec(90.0, range=(1.0, 179.0), doc="Young's angle in degrees (water on glass ~25)")
 
 
 @dataclass
@@ -197,6 +210,7 @@ class Preset:
     render: Render = field(default_factory=Render)
     output: Output = field(default_factory=Output)
     droplets: list | None = None  # [[droplets]] as given (Droplet objects), or None: one droplet from [mesh]
+    walls: list = field(default_factory=list)  # [[walls]] (Wall objects)
     source: str = "<defaults>"  # where it was read from, for messages
     base_dir: str = "."  # mesh paths are relative to this
 
@@ -210,6 +224,8 @@ class Preset:
         for section, key in (("mesh", "path"), ("render", "environment"), ("run", "start")):  # files relative to the preset
             if out[section][key]:
                 out[section][key] = str(Path(self.base_dir, out[section][key]).resolve())
+        if self.walls:
+            out["walls"] = [dataclasses.asdict(w) for w in self.walls]
         if self.droplets is not None:
             out["droplets"] = [dataclasses.asdict(d) | ({"path": str(Path(self.base_dir, d.path).resolve())}
                                                        if d.path else {}) for d in self.droplets]
@@ -297,7 +313,7 @@ def _section(cls, data: dict, where: str):
 def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") -> Preset:
     if "report" in data:
         raise BadInput(f"{source}: is a report preset; run it with `tifluid report {source}`")
-    top = {"name", "description", "droplets", *SECTIONS}
+    top = {"name", "description", "droplets", "walls", *SECTIONS}
     for key, value in data.items():
         if key not in top:
             raise _unknown(source, key, sorted(top))
@@ -317,9 +333,32 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
     if "droplets" in data:
         preset.droplets = _droplets(preset, data["mesh"] if isinstance(data.get("mesh"), dict) else {},
                                     data["droplets"])
+    if "walls" in data:
+        preset.walls = _walls(preset, data["walls"])
     _check_render(preset)
     _check_start(preset)
     return preset
+
+
+MAX_WALLS = 6
+
+
+def _walls(preset: Preset, entries) -> list:
+    if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries) or len(entries) > MAX_WALLS:
+        raise BadInput(f"{preset.source}: walls: expected at most {MAX_WALLS} [[walls]] tables, got {shown(entries)}")
+    if entries and preset.forces.model != "surface-tension":
+        raise BadInput(f"{preset.source}: [[walls]]: walls with a contact angle need [forces] model = "
+                       f"\"surface-tension\" (the paper's model has its [run] box clamp; the liquid has no walls "
+                       f"yet), got model = {preset.forces.model!r}")
+    walls = []
+    for k, entry in enumerate(entries):
+        w = _section(Wall, entry, f"{preset.source}: [[walls]] {k}")
+        length = math.sqrt(sum(c * c for c in w.normal))
+        if length < 1e-6:
+            raise BadInput(f"{preset.source}: [[walls]] {k} normal: expected a non-zero vector, got {w.normal}")
+        w.normal = [c / length for c in w.normal]
+        walls.append(w)
+    return walls
 
 
 MAX_DROPLETS = 64
@@ -526,6 +565,8 @@ def dumps(preset: Preset) -> str:
     data["mesh"] = {k: v for k, v in data["mesh"].items() if k in used}
     for section in SECTIONS:
         lines += ["", f"[{section}]"] + [f"{k} = {_toml(v)}" for k, v in data[section].items()]
+    for w in preset.walls:
+        lines += ["", "[[walls]]"] + [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(w).items()]
     for d in preset.droplets or ():
         used = ("kind", "radius", "perturb", "mode", "amplitude", "center", "velocity", "spin", *MESH_KINDS[d.kind])
         lines += ["", "[[droplets]]"] + [f"{k} = {_toml(v)}" for k, v in dataclasses.asdict(d).items() if k in used]

@@ -188,3 +188,13 @@ class Wetting:
             force = np.abs(np.einsum("ij,ij->i", g[c.loop], m[c.loop]))
             worst = max(worst, float((force / (0.5 * (e + np.roll(e, 1)))).max()))
         return worst
+
+
+def volumes(scene, x) -> np.ndarray:
+    """Each droplet's volume as the surface-tension model measures it: the divergence sum with the
+    origin on its wall, plus its bases on the walls (closed droplets: their plain volume)."""
+    from .. import surface
+
+    w = Wetting(scene, x)
+    _, v = surface.areas_volumes(np.asarray(x, np.float64), scene.topology, w.origins)
+    return v + w.energies_volumes(x, scene.topology.n_droplets)[1]
