@@ -37,8 +37,9 @@ from tifluid._ti import current_arch, init, threads, ti
 from tifluid.camera import LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _to_linear, unit, vec3_at
 from tifluid.errors import BadInput
 from tifluid.glass_scene import (INF, N_UNIFORMS, U_EYE, U_FWD, U_IMG, U_IOR, U_MEAN, U_OFFSET, U_PLANE, U_PX,
-                                 U_PY, U_RIGHT, U_TINT, U_UP, Hit, _Scene, build_bvh, closest, opposite_vertices,
-                                 refit, set_topology, upload)
+                                 U_PY, U_RIGHT, U_TINT, U_UP, U_WALLS, Hit, _Scene, build_bvh, closest,
+                                 opposite_vertices, refit, set_topology, upload)
+from tifluid.walls_render import WALL_SIZE, albedo, in_front, tie, wall_block, wall_squares
 
 RAYS = 8              # ray-tree stack: depth first it holds at most `bounces` + 1 rays, most far fewer
 MIN_WEIGHT = 1.0 / 512  # a branch carrying less light than this is dropped
@@ -193,9 +194,15 @@ def radiance(s: ti.template(), img: ti.template(), eye, view, mode: ti.template(
         h = Hit(t=INF, u=0.0, v=0.0, k=-1)
         if not leaves[n]:
             h = closest(s, o, d)
-        if level == 0 and h.k >= 0:
+        # A wall before the drop (or on its base: ties go to the wall) ends the ray: opaque, like the backdrop.
+        wall = in_front(s.u, U_WALLS, o, d, o + h.t * d, h.k >= 0, tie(s.u, U_WALLS))
+        if level == 0 and h.k >= 0 and wall.k < 0:
             face = s.face_id[h.k]
-        if h.k < 0:
+        if wall.k >= 0:
+            if h.k >= 0 and d.dot(s.e1[h.k].cross(s.e2[h.k])) * s.orient[None] > 0:   # seen through the water
+                w *= ti.exp(-s.sigma[None] * wall.t)
+            colour += w * albedo(wall)
+        elif h.k < 0:
             colour += w * backdrop(s, img, o, d, mode)
         elif level < bounces:
             k = h.k
@@ -394,15 +401,16 @@ class Glass:
             self._faces, self.depth = f.copy(), bvh["depth"]
             self.builds += 1
         if uniforms is None:
-            uniforms = np.zeros(N_UNIFORMS, np.float32)
+            uniforms = np.zeros(N_UNIFORMS, np.float32)    # no walls
             uniforms[U_TINT:U_TINT + 3] = 1.0
         upload(s, (v if len(v) else np.zeros((1, 3), np.float32)).reshape(-1), uniforms)
         refit(s, int(self.skip_escapes))
 
     def render(self, vertices, faces, camera=None, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
-               backdrop="checker", environment=None, progress=False) -> np.ndarray:
+               backdrop="checker", environment=None, progress=False, walls=(), wall_size=WALL_SIZE) -> np.ndarray:
         """Ray-trace one frame; returns a new uint8 array (height, width, 3). progress: a tqdm bar on
-        stderr (None: only for a frame of PROGRESS_SAMPLES samples or more)."""
+        stderr (None: only for a frame of PROGRESS_SAMPLES samples or more). walls: (point, normal)
+        pairs, opaque checkered squares under the drop (`tifluid.walls_render`)."""
         if self._scene is None:
             raise BadInput("renderer: already closed")
         ior, tint, bounces, mode, environment = check_options(ior, tint, bounces, backdrop, environment)
@@ -411,7 +419,8 @@ class Glass:
         v, f = _check_mesh(vertices, faces)
         camera = _fitted(camera, v, self.width / self.height)
         img = self._environment(environment) if mode == IMAGE else self._image
-        self.update(v, f, self._uniforms(camera, ior, tint, mode, img))
+        block = wall_block(wall_squares(walls, v, wall_size))
+        self.update(v, f, np.concatenate([self._uniforms(camera, ior, tint, mode, img), block]))
 
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
         if progress is None:

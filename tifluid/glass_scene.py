@@ -10,6 +10,7 @@ import numpy as np
 
 from tifluid._ti import ti
 from tifluid.camera import LUT_SIZE, _gamma_lut, unit, vec3_at
+from tifluid.walls_render import N_WALL_UNIFORMS
 
 LEAF = 4              # most triangles in a BVH leaf
 BALANCED_FROM = 32    # BVH levels split by the surface area heuristic; median splits below
@@ -22,9 +23,9 @@ BOX_PAD = 1e-4        # leaf boxes grow by this fraction of their size
 CONVEX_TOL = 1e-4     # a dent shallower than this fraction of an edge still counts as convex
 
 # Per-frame constants in one small f32 field, like the rasteriser's uniforms.
-U_EYE, U_RIGHT, U_UP, U_FWD, U_PLANE, U_PX, U_PY, U_TINT, U_MEAN, U_IOR, U_OFFSET, U_IMG = (
-    0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 28, 29)
-N_UNIFORMS = 31
+U_EYE, U_RIGHT, U_UP, U_FWD, U_PLANE, U_PX, U_PY, U_TINT, U_MEAN, U_IOR, U_OFFSET, U_IMG, U_WALLS = (
+    0, 3, 6, 9, 12, 15, 18, 21, 24, 27, 28, 29, 31)
+N_UNIFORMS = U_WALLS + N_WALL_UNIFORMS     # the walls' block (tifluid.walls_render) last
 
 Hit = ti.types.struct(t=ti.f32, u=ti.f32, v=ti.f32, k=ti.i32)     # k: the triangle in leaf order
 

@@ -22,6 +22,7 @@ same camera, same ssaa, its own options (ior, tint, bounces, backdrop, environme
 
 import numpy as np
 
+from tifluid import walls_render
 from tifluid._ti import Pool, current_arch, init, ti
 from tifluid.camera import (LUT_SIZE, SSAA, Camera, _check_colour, _check_mesh, _check_size, _fitted,  # noqa: F401
                             _gamma_lut, _to_linear, _unit, unit, vec3_at)
@@ -48,8 +49,10 @@ EMPTY = 0xFFFFFFFFFFFFFFFF    # visibility word of a pixel no triangle covers
 
 # Per-frame constants live in one small f32 field ("uniforms"), uploaded by `vertex_stage`:
 # a kernel's matrix and vector arguments cost far more to pass than the kernels take to run.
+# The eye and the ray through the image (as glass's) are for the walls (tifluid.walls_render).
 U_MVP, U_LIGHT, U_HALF, U_ALBEDO, U_BG_TOP, U_BG_BOTTOM, U_LINE = 0, 16, 19, 22, 25, 28, 31
-N_UNIFORMS = 34
+U_EYE, U_RIGHT, U_UP, U_FWD, U_WALLS = 34, 37, 40, 43, 46
+N_UNIFORMS = U_WALLS + walls_render.N_WALL_UNIFORMS
 
 vec2i = ti.types.vector(2, ti.i64)
 
@@ -235,24 +238,37 @@ class _Buffers:
 
     @ti.func
     def sample(self, px, py, mode, wire):
-        """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer."""
+        """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer, or of a wall in
+        front of it (the sample's word is then cleared: `triangle_ids` reports what is visible)."""
         s = ti.static(self.ssaa)
         colour = ti.math.vec3(0.0)
         key = self.vbuf[py, px]
-        if key == ti.u64(EMPTY):
+        f = ti.i32(key & ti.u64(0xFFFFFFFF))
+        i, j, k = self.tri[ti.select(key == ti.u64(EMPTY), 0, f)]
+        a = ti.cast(self.scr[i], ti.f32) * (1.0 / ONE)
+        b = ti.cast(self.scr[j], ti.f32) * (1.0 / ONE)
+        c = ti.cast(self.scr[k], ti.f32) * (1.0 / ONE)
+        p = ti.math.vec2(px + 0.5, py + 0.5)
+        e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
+        # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
+        mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
+        mu *= 1.0 / mu.sum()
+        wall = walls_render.WallHit(t=0.0, k=-1, odd=0)
+        if self.u[U_WALLS + walls_render.N_WALL_UNIFORMS - 2] > 0:
+            ray = unit(vec3_at(self.u, U_FWD) + (p.x / (self.width * s) * 2.0 - 1.0) * vec3_at(self.u, U_RIGHT)
+                       + (1.0 - p.y / (self.height * s) * 2.0) * vec3_at(self.u, U_UP))
+            at = mu[0] * self.pos[i] + mu[1] * self.pos[j] + mu[2] * self.pos[k]    # the drop's point here
+            wall = walls_render.in_front(self.u, U_WALLS, vec3_at(self.u, U_EYE), ray, at, key != ti.u64(EMPTY),
+                                         -walls_render.tie(self.u, U_WALLS))
+        if wall.k >= 0:     # matte: ambient + Lambert, the light's on the side the camera sees
+            n = walls_render.normal_of(self.u, U_WALLS, wall.k)
+            diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
+            colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
+            self.vbuf[py, px] = ti.u64(EMPTY)
+        elif key == ti.u64(EMPTY):
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
                                  (py + 0.5) * (1.0 / (self.height * s)))
         else:
-            f = ti.i32(key & ti.u64(0xFFFFFFFF))
-            i, j, k = self.tri[f]
-            a = ti.cast(self.scr[i], ti.f32) * (1.0 / ONE)
-            b = ti.cast(self.scr[j], ti.f32) * (1.0 / ONE)
-            c = ti.cast(self.scr[k], ti.f32) * (1.0 / ONE)
-            p = ti.math.vec2(px + 0.5, py + 0.5)
-            e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
-            # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
-            mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
-            mu *= 1.0 / mu.sum()
             if mode == GOURAUD:
                 colour = mu[0] * self.vcol[i] + mu[1] * self.vcol[j] + mu[2] * self.vcol[k]
             else:
@@ -343,12 +359,14 @@ class Renderer:
 
     def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
                background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
-               backdrop="checker", environment=None, progress=False) -> np.ndarray:
+               backdrop="checker", environment=None, progress=False, walls=(), wall_size=walls_render.WALL_SIZE
+               ) -> np.ndarray:
         """Render one frame; returns a new uint8 array (height, width, 3).
 
         ior, tint, bounces, backdrop, environment and progress are for shading="glass" (see
         `tifluid.glass.Glass.render`) and ignored by the other shadings; glass ignores wireframe,
-        background and colour."""
+        background and colour. walls: (point, normal) pairs, each drawn as a checkered square
+        `wall_size` droplet radii from its centre to a side, under the drop (`tifluid.walls_render`)."""
         if self._buf is None:
             raise BadInput("renderer: already closed")
         if shading not in SHADINGS:
@@ -359,18 +377,22 @@ class Renderer:
         albedo = _to_linear(_check_colour("colour", colour, allow_pair=False)[0])
         v, f = _check_mesh(vertices, faces)
         if shading == "glass":
-            return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress)
+            return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress, walls,
+                                      wall_size)
+        block = walls_render.wall_block(walls_render.wall_squares(walls, v, wall_size))
         self._reserve(len(v), len(f))
 
         aspect = self.width / self.height
         camera = _fitted(camera, v, aspect)
-        _, right, up, forward = camera._look()
+        eye, right, up, forward = camera._look()
         light = _unit(-forward + 0.55 * up - 0.35 * right)     # a headlight, raised up and to the left
         # Viewer at infinity (OpenGL's default): one half vector for the whole frame.
         half = _unit(light - forward)
+        tan_half = np.tan(np.radians(camera.fov) / 2)
         uniforms = np.concatenate([
             (camera.projection(aspect) @ camera.view_matrix()).ravel(),   # U_MVP
             light, half, albedo, bg[0], bg[1], _LINE_LINEAR,   # U_LIGHT ... U_LINE
+            eye, right * aspect * tan_half, up * tan_half, forward, block,   # U_EYE ... U_WALLS
         ]).astype(np.float32)
         mode = SHADINGS.index(shading)
 
@@ -384,14 +406,14 @@ class Renderer:
         self._last = "raster"
         return image
 
-    def _glass_render(self, v, f, camera, ior, tint, bounces, backdrop, environment, progress):
+    def _glass_render(self, v, f, camera, ior, tint, bounces, backdrop, environment, progress, walls, wall_size):
         from tifluid import glass
 
         if self._glass is None:
             self._glass = glass.Glass(self.width, self.height, self.ssaa, max_triangles=self._buf.max_triangles)
         # Glass.render checks its options and fits the camera itself.
         image = self._glass.render(v, f, camera, ior=ior, tint=tint, bounces=bounces, backdrop=backdrop,
-                                   environment=environment, progress=progress)
+                                   environment=environment, progress=progress, walls=walls, wall_size=wall_size)
         self._last = "glass"
         return image
 
@@ -429,7 +451,8 @@ _shared: dict = {}
 
 def render(vertices, faces, camera=None, width=300, height=300, shading="phong", wireframe=False,
            ssaa=1, background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
-           backdrop="checker", environment=None, progress=None) -> np.ndarray:
+           backdrop="checker", environment=None, progress=None, walls=(), wall_size=walls_render.WALL_SIZE
+           ) -> np.ndarray:
     """One-off render. Reuses one cached Renderer while the image size stays the same (not thread-safe:
     give each thread, or each long-lived job, its own `Renderer`). The glass options are `Renderer.render`'s; progress=None shows a bar only for a
     large glass frame."""
@@ -443,7 +466,7 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
         r = _shared[key] = Renderer(*key)
     return r.render(vertices, faces, camera=camera, shading=shading, wireframe=wireframe,
                     background=background, colour=colour, ior=ior, tint=tint, bounces=bounces,
-                    backdrop=backdrop, environment=environment, progress=progress)
+                    backdrop=backdrop, environment=environment, progress=progress, walls=walls, wall_size=wall_size)
 
 
 def render_file(mesh_path, out_png, **kwargs) -> np.ndarray:
