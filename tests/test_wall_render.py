@@ -132,10 +132,10 @@ def drop_hits(cam, v, f):
     return (eye + t[:, None] * d).reshape(H, W, 3), t.reshape(H, W)
 
 
-@pytest.mark.parametrize("height", [1.0, 0.3])   # resting on the wall; sunk into it
+@pytest.mark.parametrize("height", [0.8, 0.3])   # resting on the wall (a flat base); sunk into it
 def test_the_drop_hides_the_wall_only_where_it_is_in_front(height):
     v, f = sphere((0.1, -0.2, height))
-    if height == 1.0:
+    if height == 0.8:
         v[:, 2] = np.maximum(v[:, 2], 0.0)      # a flat base exactly on the wall: no z-fighting there
     cam = Camera(target=(0, 0, 0.5), azimuth=30, elevation=12, distance=7.0)
     with Renderer(W, H) as r:
@@ -157,7 +157,7 @@ def test_the_drop_hides_the_wall_only_where_it_is_in_front(height):
     assert np.array_equal(ids[in_front], bare_ids[in_front])
     # Where it is behind the wall (well below the plane), the wall shows and no triangle is visible.
     behind = drop & (point[..., 2] < -0.02)
-    assert (behind.sum() > 100) == (height < 1)
+    assert (behind.sum() > 100) == (height < 0.8)
     assert shows_wall[behind].all() and np.all(ids[behind] == -1)
     assert shows_wall[~drop].sum() > 300
 
@@ -166,7 +166,7 @@ def test_ior_one_leaves_the_wall_as_it_is(r):
     """An invisible drop: the wall (and the backdrop beyond) through it equal the wall alone. The
     sphere's box projects like no drop at all: the same square, centred under it. Its base lies on the
     wall: rays inside meet the base and the wall at once, and must see the wall."""
-    v, f = sphere((0.0, 0.0, 1.0))
+    v, f = sphere((0.0, 0.0, 0.8))
     v[:, 2] = np.maximum(v[:, 2], 0.0)
     cam = Camera(target=(0, 0, 0.6), azimuth=30, elevation=30, distance=4.5)
     plain = r.render(*EMPTY, cam, shading="glass", walls=FLOOR)
@@ -189,7 +189,7 @@ def test_ior_one_leaves_the_wall_as_it_is(r):
 
 
 def test_ior_1_33_refracts_the_wall_without_adding_light(r):
-    v, f = sphere((0.0, 0.0, 1.0))
+    v, f = sphere((0.0, 0.0, 0.8))
     v[:, 2] = np.maximum(v[:, 2], 0.0)
     cam = Camera(target=(0, 0, 0.6), azimuth=30, elevation=30, distance=4.5)
     plain = r.render(*EMPTY, cam, shading="glass", walls=FLOOR)
