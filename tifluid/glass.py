@@ -20,7 +20,9 @@ A deterministic Whitted tracer in Taichi kernels, one short function per stage:
    the checker refracted near the rim and smooths the silhouette, on the few percent of
    pixels that need it, instead of ssaa 2's four rays for every pixel.
 
-The backdrop is the only light, so no pixel is brighter than the backdrop's brightest colour.
+Walls (`walls=[(point, normal)]`, tifluid.walls_render) are opaque checkered squares that end the rays
+meeting them, through the water or not: the drop refracts and reflects them. The backdrop and the
+walls are the only light, so no pixel is brighter than their brightest colour.
 Colours are linear inside the kernels; tint and the environment image are display (sRGB) values.
 """
 # No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.

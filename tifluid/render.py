@@ -11,6 +11,10 @@ The pipeline, one kernel per stage (like tinyrenderer):
    wireframe, box-filter the ssaa samples, gamma-correct through a lookup table and write the
    bytes straight into the numpy image.
 
+Walls (`walls=[(point, normal)]`, tifluid.walls_render) are drawn in `shade`: per sample, the ray
+through it meets each wall's checkered square analytically, and the wall shows where the drop's
+point is behind its plane (matte, lit by the same light).
+
 Colours given by the caller (mesh colour, background) are display (sRGB) values in 0..1;
 lighting and the ssaa average happen in linear light.
 
@@ -243,29 +247,34 @@ class _Buffers:
         s = ti.static(self.ssaa)
         colour = ti.math.vec3(0.0)
         key = self.vbuf[py, px]
+        covered = key != ti.u64(EMPTY)
         f = ti.i32(key & ti.u64(0xFFFFFFFF))
-        i, j, k = self.tri[ti.select(key == ti.u64(EMPTY), 0, f)]
-        a = ti.cast(self.scr[i], ti.f32) * (1.0 / ONE)
-        b = ti.cast(self.scr[j], ti.f32) * (1.0 / ONE)
-        c = ti.cast(self.scr[k], ti.f32) * (1.0 / ONE)
+        i, j, k = 0, 0, 0
+        a, b, c = ti.math.vec2(0.0), ti.math.vec2(0.0), ti.math.vec2(0.0)
         p = ti.math.vec2(px + 0.5, py + 0.5)
-        e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
-        # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
-        mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
-        mu *= 1.0 / mu.sum()
+        e, mu = ti.math.vec3(0.0), ti.math.vec3(0.0)
+        if covered:
+            i, j, k = self.tri[f]
+            a = ti.cast(self.scr[i], ti.f32) * (1.0 / ONE)
+            b = ti.cast(self.scr[j], ti.f32) * (1.0 / ONE)
+            c = ti.cast(self.scr[k], ti.f32) * (1.0 / ONE)
+            e = ti.math.vec3(edge(b, c, p), edge(c, a, p), edge(a, b, p))
+            # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
+            mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
+            mu *= 1.0 / mu.sum()
         wall = walls_render.WallHit(t=0.0, k=-1, odd=0)
         if self.u[U_WALLS + walls_render.N_WALL_UNIFORMS - 2] > 0:
             ray = unit(vec3_at(self.u, U_FWD) + (p.x / (self.width * s) * 2.0 - 1.0) * vec3_at(self.u, U_RIGHT)
                        + (1.0 - p.y / (self.height * s) * 2.0) * vec3_at(self.u, U_UP))
             at = mu[0] * self.pos[i] + mu[1] * self.pos[j] + mu[2] * self.pos[k]    # the drop's point here
-            wall = walls_render.in_front(self.u, U_WALLS, vec3_at(self.u, U_EYE), ray, at, key != ti.u64(EMPTY),
+            wall = walls_render.in_front(self.u, U_WALLS, vec3_at(self.u, U_EYE), ray, at, covered,
                                          -walls_render.tie(self.u, U_WALLS))
         if wall.k >= 0:     # matte: ambient + Lambert, the light's on the side the camera sees
             n = walls_render.normal_of(self.u, U_WALLS, wall.k)
             diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
             colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
             self.vbuf[py, px] = ti.u64(EMPTY)
-        elif key == ti.u64(EMPTY):
+        elif not covered:
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
                                  (py + 0.5) * (1.0 / (self.height * s)))
         else:
