@@ -75,6 +75,22 @@ def _wall_mesh(preset: Preset, spec):
     return meshes.on_plane(v, np.add(walls[0].point, spec.center), walls[0].normal), f
 
 
+def settled_caps(preset: Preset) -> list:
+    """For each cap droplet, points of the exact cap it settles to on wall 0 (zero gravity: a
+    spherical cap at the wall's angle, of the start's volume): its rim circle and apex."""
+    out = []
+    for spec in preset.droplet_specs():
+        if spec.kind != "cap" or not preset.walls:
+            continue
+        w, volume = preset.walls[0], 2 * np.pi / 3 * spec.radius**3
+        R, theta = meshes.cap_radius(w.contact_angle, volume), np.radians(w.contact_angle)
+        a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        rim = np.stack([R * np.sin(theta) * np.cos(a), R * np.sin(theta) * np.sin(a), 0 * a], axis=1)
+        points = np.vstack([rim, [[0.0, 0.0, R * (1 - np.cos(theta))]]])
+        out.append(meshes.on_plane(points, np.add(w.point, spec.center), w.normal))
+    return out
+
+
 def _closed_volume(v, f) -> float:
     """The volume an open mesh encloses with the walls: its rims closed by fans to their centroids."""
     from .topology import Topology

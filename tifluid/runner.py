@@ -191,6 +191,8 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
     if resume:
         _restore(out, preset, driver, book)
     frames = _frame_sink(preset, out, start, resume_frames=book["frames"])
+    if frames:  # the walls a drop rests on are drawn in every frame
+        frames.style["walls"] = [(w.point, w.normal) for w in driver.scene.walls]
     fileio.write_json(out / "run.json", record)
 
     flag: dict = {}
@@ -388,8 +390,10 @@ def camera_for(preset: Preset, vertices):
     from .render import Camera
 
     r = preset.render
-    # margin 1.35: room for the start to bulge (an octasphere's degree-4 vertices move out 18%)
-    cam = Camera.framing(vertices, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov, margin=1.35,
+    # margin 1.35: room for the start to bulge (an octasphere's degree-4 vertices move out 18%);
+    # a cap on a wall is framed with the exact cap it settles to as well (it spreads or beads)
+    shown = np.vstack([vertices, *build.settled_caps(preset)])
+    cam = Camera.framing(shown, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov, margin=1.35,
                          aspect=r.width / r.height)
     if r.distance is not None:
         cam.distance = r.distance
