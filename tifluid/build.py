@@ -60,8 +60,10 @@ def _wall_mesh(preset: Preset, spec):
         if not walls:
             raise BadInput(f"{preset.source}: [mesh] kind = \"cap\": expected a [[walls]] table to rest on")
         w = walls[0]
-        v, f = meshes.spherical_cap(spec.angle, 2 * np.pi / 3 * spec.radius**3, n_vertices=spec.vertices,
+        v, f = meshes.spherical_cap(w.contact_angle if spec.angle is None else spec.angle,
+                                    2 * np.pi / 3 * spec.radius**3, n_vertices=spec.vertices,
                                     line_vertices=spec.line_vertices or None)
+        v = v * [(1 + spec.stretch) ** -0.5, (1 + spec.stretch) ** -0.5, 1 + spec.stretch]  # something to settle
         return meshes.on_plane(v, np.add(w.point, spec.center), w.normal), f
     if len(walls) < 2 or np.dot(walls[0].normal, walls[1].normal) > -0.999:
         raise BadInput(f"{preset.source}: [mesh] kind = \"bridge\": expected [[walls]] 0 and 1 parallel and "

@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import build, meshes, metrics
+from .topology import Topology
 
 
 SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
@@ -90,7 +91,15 @@ class Driver:
                 continue
             from . import upkeep
 
-            u, g, mapping = upkeep.remesh(v, f, float(meshes.edge_lengths(v, f).mean()))
+            loops = Topology.of(f, len(v)).boundary_loops
+            if len(loops) > 1:  # a bridge between two walls: upkeep.remesh handles one rim
+                parts.append(d)
+                continue
+            edge = float(meshes.edge_lengths(v, f).mean())
+            if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices
+                line = np.linalg.norm(v[loops[0]] - v[np.roll(loops[0], -1)], axis=1).sum()
+                edge = min(edge, line / meshes.MIN_LINE_VERTICES)
+            u, g, mapping = upkeep.remesh(v, f, edge)
             parts.append((u, g, self.scene.droplets[d], mapping + top.vertex_ranges[d][0]))
         if all(isinstance(p, int) for p in parts):
             return False

@@ -52,7 +52,7 @@ MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and pertu
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "blob": ("subdivisions",), "file": ("path",),
     # open meshes resting on walls (model = "surface-tension"): a cap on wall 0, a bridge from wall 0 to wall 1
-    "cap": ("angle", "vertices", "line_vertices"), "bridge": ("rings", "segments"),
+    "cap": ("angle", "stretch", "vertices", "line_vertices"), "bridge": ("rings", "segments"),
 }
 # Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
 # device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
@@ -84,7 +84,9 @@ class Mesh:
     perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
     mode: int = spec(0, range=(0, 8), doc="a Legendre shape mode l on the start (0: none), about z")
     amplitude: float = spec(0.0, range=(-0.5, 0.5), doc="that mode's relative amplitude: r = R(1 + amplitude P_l(cos θ))")
-    angle: float = spec(90.0, range=(1.0, 179.0), doc="cap: the contact angle of the starting cap, degrees")
+    angle: float | None = spec(None, range=(1.0, 179.0), auto=True,
+                               doc="cap: the starting cap's angle in degrees (auto: the wall's)")
+    stretch: float = spec(0.2, range=(0.0, 2.0), doc="cap: the start is stretched up by this, narrowed to keep its volume")
     vertices: int = spec(600, range=(50, 200000), doc="cap: about this many vertices")
     line_vertices: int = spec(0, range=(0, 100000), doc="cap: contact-line vertices (0: graded, at least 40)")
 
