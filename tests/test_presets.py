@@ -26,11 +26,12 @@ def test_presets_are_shipped():
 def test_every_shipped_preset_loads_and_steps(name):
     if "report" in presets.read_toml(presets.resolve_path(name)):
         pytest.skip("a report preset: tests/test_report.py runs it")
-    preset = presets.load(name)
-    sim = runner.build_simulation(preset)
-    sim.step(2)
-    assert np.isfinite(sim.vertices).all()
-    sim.close()
+    from tifluid.driver import Driver
+
+    driver = Driver(presets.load(name))  # with its own model, droplets and walls
+    driver.advance(2)
+    assert driver.state.step >= 1 and np.isfinite(driver.state.x).all()
+    driver.close()
 
 
 def test_football_forms_and_the_fixes_stay_round():
