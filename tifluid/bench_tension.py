@@ -66,18 +66,7 @@ def tifluid_time(v, f, target: float, n_vertices: int):
 
 def evolver_time(v, f, target: float, script: str, cap: float = CAP_S):
     """Seconds for Evolver's process to reach `target` with `script`; None if it did not within cap."""
-    with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
-        folder = Path(tmp)
-        (folder / "mesh.fe").write_text(evolver.datafile(v, f))
-        (folder / "run.txt").write_text(SCRIPTS[script].format(target=target))
-        t0 = time.perf_counter()
-        try:
-            subprocess.run([evolver.COMMAND, "-x", "-i", "-f", "run.txt", "mesh.fe"], cwd=folder,
-                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           timeout=cap, check=True)
-        except (subprocess.TimeoutExpired, subprocess.CalledProcessError, OSError):
-            return None
-        return time.perf_counter() - t0
+    return evolver.seconds_to_run(evolver.datafile(v, f), SCRIPTS[script].format(target=target), cap)
 
 
 def reference() -> dict:

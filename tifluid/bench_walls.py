@@ -15,11 +15,8 @@ contact angle) and its volume drift. `python -m tifluid.bench_walls` prints the 
 """
 from __future__ import annotations
 
-import subprocess
 import sys
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -54,18 +51,7 @@ def tifluid_run(x, f, theta: float, max_steps: int = 100):
 
 def evolver_time(x, f, theta: float, target: float, cap: float = CAP_S):
     """Seconds for Evolver's process to bring the energy to `target`; None if not within cap."""
-    with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
-        folder = Path(tmp)
-        (folder / "drop.fe").write_text(evolver.wall_datafile(x, f, theta, VOLUME))
-        (folder / "run.txt").write_text(SCRIPT.format(target=target))
-        t0 = time.perf_counter()
-        try:
-            subprocess.run([evolver.COMMAND, "-x", "-i", "-f", "run.txt", "drop.fe"], cwd=folder,
-                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                           timeout=cap, check=True)
-        except (subprocess.TimeoutExpired, subprocess.CalledProcessError, OSError):
-            return None
-        return time.perf_counter() - t0
+    return evolver.seconds_to_run(evolver.wall_datafile(x, f, theta, VOLUME), SCRIPT.format(target=target), cap)
 
 
 def errors(model, state, theta: float) -> dict:

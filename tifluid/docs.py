@@ -11,7 +11,6 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-import numpy as np
 
 from . import frames, metrics, presets, runner
 from .report_pages import contact_sheet

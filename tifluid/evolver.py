@@ -141,3 +141,24 @@ def wall_datafile(vertices, faces, contact_angle: float, volume: float) -> str:
     lines += ["", "faces"] + [f"{i + 1} " + " ".join(map(str, loop)) for i, loop in enumerate(loops)]
     lines += ["", "bodies", f"1 {' '.join(str(i + 1) for i in range(len(f)))} volume {volume:.17g}", ""]
     return "\n".join(lines)
+
+
+def seconds_to_run(datafile_text: str, script: str, cap: float) -> float | None:
+    """Wall seconds of an Evolver process (start included) running `script` on the datafile;
+    None if it failed or did not finish within `cap` seconds."""
+    import subprocess
+    import tempfile
+    import time
+    from pathlib import Path
+
+    with tempfile.TemporaryDirectory(prefix="tifluid-evolver-") as tmp:
+        folder = Path(tmp)
+        (folder / "drop.fe").write_text(datafile_text)
+        (folder / "run.txt").write_text(script)
+        t0 = time.perf_counter()
+        try:
+            subprocess.run([COMMAND, "-x", "-i", "-f", "run.txt", "drop.fe"], cwd=folder, stdin=subprocess.DEVNULL,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, timeout=cap, check=True)
+        except (subprocess.TimeoutExpired, subprocess.CalledProcessError, OSError):
+            return None
+        return time.perf_counter() - t0

@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from tifluid._ti import ti
-from tifluid.camera import LUT_SIZE, _gamma_lut, unit, vec3_at
+from tifluid.camera import LUT_SIZE, _gamma_lut, unit
 from tifluid.walls_render import N_WALL_UNIFORMS
 
 LEAF = 4              # most triangles in a BVH leaf

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from .meshes import vertex_normals
+
 
 def segment_hits(p0, p1, a, b, c, inset: float = 0.0) -> np.ndarray:
     """(K,) the parameter t in [0, 1] where segment p0 -> p1 crosses triangle (a, b, c), NaN where
@@ -89,17 +91,6 @@ def crossing_pairs(x, faces) -> np.ndarray:
             hit |= ~np.isnan(t)
         crossed[one] = hit
     return np.stack([i[crossed], j[crossed]], axis=1)
-
-
-def vertex_normals(x, faces) -> np.ndarray:
-    """(N, 3) unit area-weighted vertex normals (outward for outward winding)."""
-    x = np.asarray(x, np.float64)
-    tri = x[faces]
-    n_face = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    n = np.zeros_like(x)
-    for k in range(3):
-        np.add.at(n, faces[:, k], n_face)
-    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-300)
 
 
 def inward_thickness(x, faces, reach: float) -> np.ndarray:

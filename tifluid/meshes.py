@@ -264,6 +264,16 @@ def neighbour_csr(n: int, edge_list):
     return offsets, dst[order].astype(np.int32), eid[order].astype(np.int32)
 
 
+def vertex_normals(vertices, faces) -> np.ndarray:
+    """(N, 3) unit area-weighted vertex normals (outward for outward winding)."""
+    tri = np.asarray(vertices, np.float64)[faces]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    out = np.zeros((len(vertices), 3))
+    for k in range(3):
+        np.add.at(out, np.asarray(faces)[:, k], n)
+    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
+
+
 def edge_lengths(vertices, faces) -> np.ndarray:
     e = edges(faces)
     return np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)

@@ -26,6 +26,7 @@ import scipy.sparse as sp
 
 from . import _ti
 from ._ti import ti
+from .meshes import vertex_normals  # noqa: F401  (surface.vertex_normals, as the models call it)
 
 nd = ti.types.ndarray()
 
@@ -164,16 +165,6 @@ def mean_curvature_normal(x, faces) -> np.ndarray:
     """H·n̂ (N, 3) with H the mean curvature (1/R on a sphere, outward n̂): L·x / (2·mass)."""
     x = np.asarray(x, np.float64)
     return (cotangent_laplacian(x, faces) @ x) / (2 * lumped_mass(x, faces))[:, None]
-
-
-def vertex_normals(x, faces) -> np.ndarray:
-    """Area-weighted unit vertex normals (N, 3)."""
-    tri = np.asarray(x, np.float64)[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    out = np.zeros((len(x), 3))
-    for c in range(3):
-        np.add.at(out, np.asarray(faces)[:, c], n)
-    return out / np.linalg.norm(out, axis=1, keepdims=True)
 
 
 def angles(x, faces) -> np.ndarray:

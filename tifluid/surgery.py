@@ -31,7 +31,8 @@ from scipy.spatial import cKDTree
 
 from . import meshes
 from .errors import TopologyError
-from .intersect import inward_thickness, self_intersections, vertex_normals
+from .intersect import inward_thickness, self_intersections
+from .meshes import vertex_normals
 from .metrics import solid_moments
 from .topology import Topology
 

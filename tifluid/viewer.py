@@ -41,6 +41,7 @@ from pathlib import Path
 import numpy as np
 
 from . import build, checkpoint, fileio, presets, runner
+from .meshes import vertex_normals
 from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
@@ -248,16 +249,6 @@ class Viewer:
     def close(self) -> None:
         self.renderer.close()
         self.driver.close()
-
-
-def vertex_normals(vertices, faces) -> np.ndarray:
-    """Area-weighted unit vertex normals (the meshes are wound outward)."""
-    tri = vertices[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    out = np.zeros_like(vertices)
-    for k in range(3):
-        np.add.at(out, faces[:, k], n)
-    return out / np.maximum(np.linalg.norm(out, axis=1, keepdims=True), 1e-300)
 
 
 def slider_specs(viewer: Viewer) -> dict:
