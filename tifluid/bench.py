@@ -176,6 +176,7 @@ def paper_run_s() -> float:
 def first_use_worker() -> None:
     """Run in a fresh process: ms to the first step of a first and a second Simulation, and to the
     first frame of a first and a second Renderer (the second reuses the first's compiled kernels)."""
+    from .glass import Glass
     from .render import Renderer
     from .solver import Simulation
 
@@ -191,6 +192,10 @@ def first_use_worker() -> None:
         with Renderer(300, 300) as r:
             r.render(v, f)
         out[f"{k}_renderer_ms"] = 1000 * (time.perf_counter() - t)
+        t = time.perf_counter()
+        with Glass(100, 100) as g:
+            g.render(v, f)
+        out[f"{k}_glass_ms"] = 1000 * (time.perf_counter() - t)
     print(json.dumps(out))
 
 
@@ -292,7 +297,8 @@ def table(result: dict) -> str:
 def _first_use_line(u: dict) -> str:
     return (f"first use (fresh process, warm disk cache): Simulation to its first step {u['first_simulation_ms']:.0f} ms, "
             f"a second one {u['second_simulation_ms']:.1f} ms; Renderer to its first frame {u['first_renderer_ms']:.0f} ms, "
-            f"a second one {u['second_renderer_ms']:.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
+            f"a second one {u['second_renderer_ms']:.1f} ms; Glass (100x100) {u.get('first_glass_ms', float('nan')):.0f} ms, "
+            f"a second one {u.get('second_glass_ms', float('nan')):.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
 
 
 def _log(quiet: bool):

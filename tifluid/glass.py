@@ -35,7 +35,7 @@ import time
 
 import numpy as np
 
-from tifluid._ti import current_arch, init, threads, ti
+from tifluid._ti import Pool, current_arch, init, threads, ti
 from tifluid.camera import LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _to_linear, unit, vec3_at
 from tifluid.errors import BadInput
 from tifluid.glass_scene import (INF, N_UNIFORMS, U_EYE, U_FWD, U_IMG, U_IOR, U_MEAN, U_OFFSET, U_PLANE, U_PX,
@@ -361,6 +361,22 @@ def check_options(ior, tint, bounces, backdrop, environment):
     return float(ior), tint, int(bounces), BACKDROPS.index(backdrop), environment
 
 
+_POOL = Pool()
+
+
+def _take_scene(width, height, ssaa, max_vertices, max_triangles) -> _Scene:
+    key = (width, height, ssaa, max_vertices, max_triangles)
+    return _POOL.take(key, lambda: _Scene(*key))
+
+
+def _give_scene(s: _Scene) -> None:
+    _POOL.give((s.width, s.height, s.ssaa, s.max_vertices, s.max_triangles), s)
+
+
+def _blank_image():
+    return _Image(np.zeros((1, 1, 3), np.float32))
+
+
 class Glass:
     """A ray tracer of one image size; keeps its BVH between frames and refits it while the faces
     stay the same. `close()` (or a with block) frees its fields."""
@@ -372,9 +388,9 @@ class Glass:
         self.adaptive = bool(adaptive)  # `refine` the silhouette and contrast steps (see the module notes)
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
-        self._scene = _Scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._scene = _take_scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
         self._faces = None            # the topology the BVH was built for
-        self._image, self._image_key = _Image(np.zeros((1, 1, 3), np.float32)), None
+        self._image, self._image_key = _POOL.take("blank", _blank_image), None
         self.builds = 0               # BVH builds so far (refits are not counted)
         self.skip_escapes = True      # False: trace rays that leave a convex drop too (for tests)
         self.depth = 0
@@ -384,9 +400,9 @@ class Glass:
         if n_vertices <= s.max_vertices and n_faces <= s.max_triangles:
             return
         max_vertices, max_triangles = max(n_vertices, s.max_vertices * 3 // 2), max(n_faces, s.max_triangles * 3 // 2)
-        s.destroy()
+        _give_scene(s)
         self._scene, self._faces = None, None
-        self._scene = _Scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._scene = _take_scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def update(self, vertices, faces, uniforms=None):
         """Load a frame's mesh: build the BVH for new faces, else refit it to the moved vertices."""
@@ -473,7 +489,7 @@ class Glass:
         key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
         if key != self._image_key:
             rgb = load_image(path)
-            self._image.destroy()
+            self._release_image()
             self._image, self._image_key = _Image(rgb), key
         return self._image
 
@@ -498,10 +514,18 @@ class Glass:
             raise BadInput("renderer: already closed")
         return self._scene.ids.to_numpy().astype(np.int64)
 
-    def close(self):
-        if self._scene is not None:
-            self._scene.destroy()
+    def _release_image(self):
+        if self._image_key is None:  # the blank image: back to the pool, with the compiled kernels
+            _POOL.give("blank", self._image)
+        else:
             self._image.destroy()
+
+    def close(self):
+        """Hand the fields back to the pool: the next Glass of this size reuses them, and the
+        kernels compiled for them."""
+        if self._scene is not None:
+            _give_scene(self._scene)
+            self._release_image()
             self._scene = None
 
     def __enter__(self):
