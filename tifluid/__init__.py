@@ -2,7 +2,7 @@
 
 Public API: `Simulation`, `tifluid.meshes`, `tifluid.metrics.shape_metrics`, `tifluid.render.render`.
 """
-__version__ = "0.1.0"
+__version__ = "0.2.0"
 
 
 def __getattr__(name):
