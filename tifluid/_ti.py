@@ -78,17 +78,22 @@ class Pool:
 
     A kernel taking fields as template arguments is compiled once per field set, so a second
     Simulation, Renderer or Glass of the same size reuses the first one's fields, and with them
-    its compiled kernels, instead of compiling again (about 0.5-1 s each)."""
+    its compiled kernels, instead of compiling again (about 0.5-1 s each). `make(*layout)` builds
+    a field set; `layout` is the tuple of its arguments, stored on it as `.layout`."""
 
-    def __init__(self):
-        self._free: dict = {}
+    def __init__(self, make):
+        self.make, self._free = make, {}
 
-    def take(self, key, make):
-        free = self._free.get(key)
-        return free.pop() if free else make()
+    def take(self, *layout):
+        free = self._free.get(layout)
+        if free:
+            return free.pop()
+        fields = self.make(*layout)
+        fields.layout = layout
+        return fields
 
-    def give(self, key, fields) -> None:
-        self._free.setdefault(key, []).append(fields)
+    def give(self, fields) -> None:
+        self._free.setdefault(fields.layout, []).append(fields)
 
 
 def _first_kernel() -> None:

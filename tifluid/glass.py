@@ -361,20 +361,8 @@ def check_options(ior, tint, bounces, backdrop, environment):
     return float(ior), tint, int(bounces), BACKDROPS.index(backdrop), environment
 
 
-_POOL = Pool()
-
-
-def _take_scene(width, height, ssaa, max_vertices, max_triangles) -> _Scene:
-    key = (width, height, ssaa, max_vertices, max_triangles)
-    return _POOL.take(key, lambda: _Scene(*key))
-
-
-def _give_scene(s: _Scene) -> None:
-    _POOL.give((s.width, s.height, s.ssaa, s.max_vertices, s.max_triangles), s)
-
-
-def _blank_image():
-    return _Image(np.zeros((1, 1, 3), np.float32))
+_SCENES = Pool(_Scene)  # (width, height, ssaa, max_vertices, max_triangles) -> fields
+_BLANK = Pool(lambda: _Image(np.zeros((1, 1, 3), np.float32)))  # the backdrop image when there is none
 
 
 class Glass:
@@ -388,9 +376,9 @@ class Glass:
         self.adaptive = bool(adaptive)  # `refine` the silhouette and contrast steps (see the module notes)
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
-        self._scene = _take_scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._scene = _SCENES.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
         self._faces = None            # the topology the BVH was built for
-        self._image, self._image_key = _POOL.take("blank", _blank_image), None
+        self._image, self._image_key = _BLANK.take(), None
         self.builds = 0               # BVH builds so far (refits are not counted)
         self.skip_escapes = True      # False: trace rays that leave a convex drop too (for tests)
         self.depth = 0
@@ -400,9 +388,9 @@ class Glass:
         if n_vertices <= s.max_vertices and n_faces <= s.max_triangles:
             return
         max_vertices, max_triangles = max(n_vertices, s.max_vertices * 3 // 2), max(n_faces, s.max_triangles * 3 // 2)
-        _give_scene(s)
+        _SCENES.give(s)
         self._scene, self._faces = None, None
-        self._scene = _take_scene(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._scene = _SCENES.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def update(self, vertices, faces, uniforms=None):
         """Load a frame's mesh: build the BVH for new faces, else refit it to the moved vertices."""
@@ -516,7 +504,7 @@ class Glass:
 
     def _release_image(self):
         if self._image_key is None:  # the blank image: back to the pool, with the compiled kernels
-            _POOL.give("blank", self._image)
+            _BLANK.give(self._image)
         else:
             self._image.destroy()
 
@@ -524,7 +512,7 @@ class Glass:
         """Hand the fields back to the pool: the next Glass of this size reuses them, and the
         kernels compiled for them."""
         if self._scene is not None:
-            _give_scene(self._scene)
+            _SCENES.give(self._scene)
             self._release_image()
             self._scene = None
 

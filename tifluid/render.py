@@ -314,16 +314,7 @@ class _Buffers:
         self.tree.destroy()
 
 
-_POOL = Pool()
-
-
-def _take_buffers(width, height, ssaa, max_vertices, max_triangles) -> _Buffers:
-    key = (width, height, ssaa, max_vertices, max_triangles)
-    return _POOL.take(key, lambda: _Buffers(*key))
-
-
-def _give_buffers(b: _Buffers) -> None:
-    _POOL.give((b.width, b.height, b.ssaa, b.max_vertices, b.max_triangles), b)
+_BUFFERS = Pool(_Buffers)  # (width, height, ssaa, max_vertices, max_triangles) -> buffers
 
 
 _LINE_LINEAR = _to_linear(LINE)
@@ -351,7 +342,7 @@ class Renderer:
         self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
-        self._buf = _take_buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._buf = _BUFFERS.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
         self._glass = None       # the ray tracer, made on the first glass frame
         self._last = "raster"    # which one drew the last frame (for triangle_ids)
 
@@ -362,9 +353,9 @@ class Renderer:
             return
         max_vertices = max(n_vertices, b.max_vertices * 3 // 2)
         max_triangles = max(n_faces, b.max_triangles * 3 // 2)
-        _give_buffers(b)
+        _BUFFERS.give(b)
         self._buf = None
-        self._buf = _take_buffers(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._buf = _BUFFERS.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
 
     def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
                background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
@@ -442,7 +433,7 @@ class Renderer:
         """Hand the buffers back to the pool: the next Renderer of this size reuses them, and their
         compiled kernels, instead of compiling again."""
         if self._buf is not None:
-            _give_buffers(self._buf)
+            _BUFFERS.give(self._buf)
             self._buf = None
         if self._glass is not None:
             self._glass.close()

@@ -134,7 +134,8 @@ def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
 class _Fields:
     """One Simulation's Taichi fields, in one SNodeTree: positions, displacements, CSR, stiffness."""
 
-    def __init__(self, ftype, n: int, n_csr: int):
+    def __init__(self, dtype: str, n: int, n_csr: int):
+        ftype = DTYPES[dtype]
         fb = ti.FieldsBuilder()
         self.pos, self.disp = ti.Vector.field(3, ftype), ti.Vector.field(3, ftype)
         self.offsets, self.neighbours = ti.field(ti.i32), ti.field(ti.i32)
@@ -148,7 +149,7 @@ class _Fields:
         self.tree = fb.finalize()
 
 
-_POOL = Pool()
+_FIELDS = Pool(_Fields)  # (dtype, vertices, CSR entries) -> fields
 
 
 class Simulation:
@@ -179,8 +180,7 @@ class Simulation:
         # A displacement of a million edge lengths in one step is an explosion, not a relaxation.
         self.blowup = 1e6 * mean_edge
         ftype = DTYPES[dtype]
-        self._key = (dtype, n, len(self.neighbours))
-        self._f = _POOL.take(self._key, lambda: _Fields(ftype, n, len(self.neighbours)))
+        self._f = _FIELDS.take(dtype, n, len(self.neighbours))
         self.pos, self.disp = self._f.pos, self._f.disp
         self._f.offsets.from_numpy(self.offsets)
         self._f.neighbours.from_numpy(self.neighbours)
@@ -246,5 +246,5 @@ class Simulation:
         compiled kernels)."""
         if self._f is not None:
             self.repulsion.close()
-            _POOL.give(self._key, self._f)
+            _FIELDS.give(self._f)
             self._f = self.pos = self.disp = None
