@@ -24,7 +24,9 @@ GENERATORS = {
     "box": lambda m: meshes.box(m.subdivisions),
     "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
     "blob": lambda m: meshes.blob(m.subdivisions),
+    "capsule": lambda m: meshes.capsule(m.radius, m.length * m.radius, m.around, m.wavenumber / m.radius, m.amplitude),
 }
+SIZED = ("capsule",)  # kinds built at their own size: `radius` is theirs, not an equal-volume sphere's
 BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
 BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
 
@@ -39,7 +41,8 @@ def droplet_mesh(preset: Preset, spec, index: int = 0):
     else:
         _check_memory(_vertex_count(spec), f"{preset.source}: [mesh]")  # before the generator allocates
         vertices, faces = GENERATORS[spec.kind](spec)
-    vertices, faces = meshes.normalised(vertices, faces, spec.radius)
+    if spec.kind not in SIZED:
+        vertices, faces = meshes.normalised(vertices, faces, spec.radius)
     if spec.mode and spec.amplitude and preset.forces.model != "liquid":  # the liquid adds it after relaxing
         vertices = meshes.legendre_mode(vertices, spec.mode, spec.amplitude)
     if spec.perturb:
@@ -60,6 +63,9 @@ def _vertex_count(m) -> int:
         return 4 * 4**m.level + 2
     if m.kind in ("icosphere", "ellipsoid", "blob"):
         return 10 * 4**m.subdivisions + 2
+    if m.kind == "capsule":
+        spacing = 2 * np.pi / m.around * np.sqrt(3) / 2
+        return int(m.around * (m.length / spacing + np.pi / spacing)) + 2
     if m.kind == "box":
         return 12 * 4**m.subdivisions // 2 + 2
     return m.rings * m.segments + 2
@@ -206,6 +212,8 @@ def integrator(preset: Preset, scene_: Scene, state: State):
                     viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter)
     if state.phi is not None:  # a saved state: it is its own start
         return liquid, state
+    if spec.kind == "capsule":  # a thread is no rest shape: it starts as built, its perturbation included
+        return liquid, liquid.initial_state(state.x, relax=False)
     return liquid, liquid.initial_state(state.x, mode=spec.mode, amplitude=spec.amplitude,
                                         squeeze_mode=fl.squeeze_mode, squeeze_speed=fl.squeeze_speed)
 

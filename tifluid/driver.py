@@ -10,6 +10,8 @@ from . import build, meshes, metrics
 
 SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
+REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
+LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target (a fresh remesh leaves up to ~1.8)
 
 
 class Driver:
@@ -25,6 +27,8 @@ class Driver:
         self.events: list = []  # merges and splits: step, time, ids, volumes
         self._necks: dict = {}  # droplet -> thinnest neck radius at the last look
         self._split_from = 0
+        self._parted: set = set()  # id pairs a split made, still touching along their cut
+        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())  # neck refinement's coarsest edge
 
     @property
     def faces(self) -> np.ndarray:
@@ -37,6 +41,7 @@ class Driver:
             return
         for _ in range(n):
             self.integrator.step(self.state)
+            self.smooth()
             if self.topology_changes():
                 break  # a new scene: the caller records it before stepping on
             if self.converged:
@@ -53,6 +58,10 @@ class Driver:
 
         edge, change = float(meshes.edge_lengths(x, top.faces).mean()), None
         pairs = surgery.contacts(x, top, f.merge_gap * edge) if merging else []
+        # two drops a split just made touch along their cut: not merged again until they part
+        ids = lambda p: frozenset(top.ids[k] for k in p)
+        self._parted &= {ids(p) for p in pairs}
+        pairs = [p for p in pairs if ids(p) not in self._parted]
         if pairs:
             change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge)
         elif splitting:
@@ -66,11 +75,22 @@ class Driver:
             return self.remeshes()
         x, topology, droplets, mapping, event = change
         self._necks = {}
+        if event["kind"] == "split":
+            self._parted.add(frozenset(event["ids"]))
         if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
             self._split_from = self.state.step + SPLIT_AFTER_MERGE
         self.events.append({"step": self.state.step, "time": self.state.time} | event)
         self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
         return True
+
+    def smooth(self) -> None:
+        """`[forces] smoothing` (liquid): a tangential smoothing step, φ carried with the vertices."""
+        f = self.preset.forces
+        if f.model != "liquid" or not f.smoothing or f.upkeep == "off":
+            return
+        from .flow_upkeep import smoothed
+
+        self.state.x, self.state.phi = smoothed(self.state.x, self.faces, self.state.phi, f.smoothing)
 
     def remeshes(self) -> bool:
         """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
@@ -78,6 +98,8 @@ class Driver:
         rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
         if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
             return False
+        if self.preset.forces.model == "liquid" and self.preset.forces.neck_edges:
+            return self.refines()
         from . import surface, upkeep
         from .surgery import _assembled
 
@@ -97,6 +119,52 @@ class Driver:
         self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
         return True
 
+    def refines(self) -> bool:
+        """`neck_edges` (liquid): every REFINE_EVERY steps, a droplet whose smallest angle fell below
+        REMESH_BELOW, or whose edges outgrew their targets (`flow_upkeep.sizing`: neck_edges around
+        a neck) by LONG_EDGE, is remeshed to those targets; φ and q are interpolated onto the new
+        vertices and the time step follows the shortest edges."""
+        if self.state.step % REFINE_EVERY:
+            return False
+        from . import flow_upkeep, surface
+        from .state import State
+        from .surgery import _assembled
+
+        f, top, x = self.preset.forces, self.scene.topology, self.state.x
+        carried = {"phi": self.state.phi, **self.state.extra}
+        parts, fields = [], []
+        for d, (v0, v1) in enumerate(top.vertex_ranges):
+            v, g = top.droplet_mesh(d, x)
+            own = {k: np.asarray(a)[v0:v1] for k, a in carried.items()}
+            h = flow_upkeep.sizing(v, g, self._edge0, f.neck_edges)
+            if surface.min_angle(v, g) >= REMESH_BELOW and flow_upkeep.long_edges(v, g, h) <= LONG_EDGE:
+                parts.append(d), fields.append(own)
+                continue
+            u, e = flow_upkeep.graded_remesh(v, g, h)
+            parts.append((u, e, self.scene.droplets[d], np.zeros(len(u), np.int64)))
+            fields.append({k: flow_upkeep.transferred(v, g, a, u) for k, a in own.items()})
+        if all(isinstance(p, int) for p in parts):
+            return False
+        x_new, topology, droplets, _ = _assembled(x, top, self.scene.droplets, parts)
+        new = {k: np.concatenate([fl[k] for fl in fields]) for k in carried}
+        state = State(x_new, None, new.pop("phi"), self.state.step, self.state.time, new)
+        self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
+                            "vertices": topology.n_vertices})
+        self.set_scene(self.scene.with_topology(topology, droplets), state)
+        return True
+
+    def _follow_edges(self) -> None:
+        """The liquid's capillary step at the shortest edges (a refined neck), and the run's last
+        step moved so that it still ends at `duration`."""
+        p, liquid = self.preset, self.integrator
+        if p.forces.model != "liquid" or not p.forces.neck_edges or p.run.dt not in (None, "auto"):
+            return
+        edge = float(np.percentile(meshes.edge_lengths(self.state.x, self.faces), 2))
+        liquid.dt = min(liquid.dt, p.run.cfl * np.sqrt(liquid.rho * edge**3 / (2 * np.pi * liquid.gamma)))
+        if p.run.duration is not None:
+            left = max(p.run.duration - self.state.time, 0.0)
+            self.limit = min(self.state.step + int(np.ceil(left / liquid.dt - 1e-9)), p.run.max_steps)
+
     def load(self, state) -> None:
         """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""
         self.state = state
@@ -111,6 +179,7 @@ class Driver:
         """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on."""
         self.scene, self.state, self._parts = scene, state, None
         self.integrator.rebuild(scene, state)
+        self._follow_edges()
         self.previous = state.x.copy()
 
     def _droplet_parts(self):

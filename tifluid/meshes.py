@@ -292,3 +292,73 @@ def normalised(vertices, faces, radius: float = 1.0):
     volume, centroid, _ = solid_moments(vertices, faces)
     equal_volume_radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
     return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius), faces)
+
+
+def _stitch(lower, lower_angles, upper, upper_angles):
+    """Triangles joining two closed vertex rings (angles increasing counter-clockwise seen from +z,
+    `lower` below `upper`), wound outward: the ring whose next angle comes first advances."""
+    a, b = np.asarray(lower_angles, float), np.asarray(upper_angles, float)
+    start = int(np.argmin(np.abs(np.angle(np.exp(1j * (b - a[0]))))))
+    upper, b = np.roll(upper, -start), np.roll(b, -start)
+    b = a[0] + np.mod(b - a[0] + np.pi, 2 * np.pi) - np.pi        # unwrapped near a[0] ...
+    b[1:] = b[0] + np.mod(b[1:] - b[0], 2 * np.pi)                # ... and increasing
+    a_next, b_next = np.r_[a[1:], a[0] + 2 * np.pi], np.r_[b[1:], b[0] + 2 * np.pi]
+    m, n, i, j, out = len(a), len(b), 0, 0, []
+    while i < m or j < n:
+        if j == n or (i < m and a_next[i] < b_next[j]):
+            out.append((lower[i], lower[(i + 1) % m], upper[j % n]))
+            i += 1
+        else:
+            out.append((lower[i % m], upper[(j + 1) % n], upper[j]))
+            j += 1
+    return out
+
+
+def capsule(radius: float = 1.0, length: float = 8.0, around: int = 16, wavenumber: float = 0.0,
+            amplitude: float = 0.0):
+    """A liquid thread: a structured cylinder along z of `length` (between the caps, centred on 0)
+    with hemispherical caps, `around` vertices on every ring, rings staggered by half a step and
+    spaced for near-equilateral triangles. The caps have rings of fewer vertices towards a pole.
+
+    `radius` R is the cylinder's equal-area radius: the band between two staggered rings of
+    circumradius ρ holds, by Simpson's rule over its n-gon ends and 2n-gon middle (circumradius
+    ρ cos(π/2n)), a mean cross-section ρ²[(n/2) sin(2π/n) + 2n cos²(π/2n) sin(π/n)]/3, and ρ is
+    chosen to make that πR² (ρ = R at n = 16 would hold 1.9% less, which shifts Rayleigh's rates
+    near kR = 1). The perturbation
+    r(z) = R(1 + amplitude·cos(wavenumber·z)) is on the cylinder's rings; each cap is a hemisphere
+    of its end ring's radius."""
+    n = int(around)
+    if n < 3 or length <= 0 or radius <= 0:
+        raise ValueError("capsule: expected around >= 3, length > 0 and radius > 0")
+    section = (n / 2 * np.sin(2 * np.pi / n) + 2 * n * np.cos(np.pi / (2 * n)) ** 2 * np.sin(np.pi / n)) / 3
+    scale = radius * np.sqrt(np.pi / section)
+    spacing = 2 * np.pi * scale / n * np.sqrt(3) / 2
+    rings = max(2, int(round(length / spacing)) + 1)
+    z_rings = np.linspace(-length / 2, length / 2, rings)
+    r_rings = scale * (1 + amplitude * np.cos(wavenumber * z_rings))
+    vertices, ring_list = [], []  # ring_list: (indices, angles) from bottom pole to top pole
+
+    def add_ring(count, r, z, offset):
+        angles = offset + 2 * np.pi * np.arange(count) / count
+        start = sum(len(v) for v in vertices)
+        vertices.append(np.c_[r * np.cos(angles), r * np.sin(angles), np.full(count, z)])
+        ring_list.append((np.arange(start, start + count), angles))
+
+    cap_rings = max(1, int(round(np.pi / 2 * r_rings[0] / spacing)))
+    vertices.append(np.array([[0.0, 0.0, -length / 2 - r_rings[0]]]))
+    for j in range(1, cap_rings):                      # bottom cap, from the pole up
+        t = j * np.pi / 2 / cap_rings
+        add_ring(max(3, int(round(n * np.sin(t)))), r_rings[0] * np.sin(t), -length / 2 - r_rings[0] * np.cos(t), 0.0)
+    for k, (z, r) in enumerate(zip(z_rings, r_rings)):
+        add_ring(n, r, z, np.pi / n * (k % 2))
+    for j in range(cap_rings - 1, 0, -1):              # top cap, down to the pole
+        t = j * np.pi / 2 / cap_rings
+        add_ring(max(3, int(round(n * np.sin(t)))), r_rings[-1] * np.sin(t), length / 2 + r_rings[-1] * np.cos(t), 0.0)
+    top = sum(len(v) for v in vertices)
+    vertices.append(np.array([[0.0, 0.0, length / 2 + r_rings[-1]]]))
+    first, last = ring_list[0][0], ring_list[-1][0]
+    faces = [(0, first[(i + 1) % len(first)], first[i]) for i in range(len(first))]
+    for (lo, a), (hi, b) in zip(ring_list[:-1], ring_list[1:]):
+        faces += _stitch(lo, a, hi, b)
+    faces += [(last[i], last[(i + 1) % len(last)], top) for i in range(len(last))]
+    return _out(np.vstack(vertices), np.array(faces))

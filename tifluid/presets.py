@@ -51,6 +51,7 @@ PRESET_DIR = _preset_dir()
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
     "box": ("subdivisions",), "ellipsoid": ("axes", "subdivisions"), "blob": ("subdivisions",), "file": ("path",),
+    "capsule": ("length", "around", "wavenumber"),
 }
 # Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
 # device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
@@ -78,10 +79,15 @@ class Mesh:
     segments: int = spec(16, range=(3, 1000), doc="uv_sphere vertices per ring")
     axes: list = spec([1.0, 1.0, 2.0], range=(1e-3, 1e3), doc="ellipsoid semi-axes")
     path: str = spec("", doc="mesh file, relative to the preset")
-    radius: float = spec(1.0, range=(1e-6, 1e6), doc="the mesh is scaled to a sphere of this radius's volume")
+    length: float = spec(36.06, range=(1e-3, 1e4), doc="capsule: the cylinder's length between its caps, in radii")
+    around: int = spec(16, range=(3, 256), doc="capsule: vertices around the cylinder")
+    wavenumber: float = spec(0.697, range=(0.0, 100.0), doc="capsule: kR of the radius perturbation R(1 + amplitude cos kz)")
+    radius: float = spec(1.0, range=(1e-6, 1e6), doc="the mesh is scaled to a sphere of this radius's volume "
+                                                     "(capsule: the cylinder's radius)")
     perturb: float = spec(0.0, range=(0.0, 1.0), doc="random noise on the start, as a fraction of the edge length")
     mode: int = spec(0, range=(0, 8), doc="a Legendre shape mode l on the start (0: none), about z")
-    amplitude: float = spec(0.0, range=(-0.5, 0.5), doc="that mode's relative amplitude: r = R(1 + amplitude P_l(cos θ))")
+    amplitude: float = spec(0.0, range=(-0.5, 0.5), doc="that mode's relative amplitude: r = R(1 + amplitude P_l(cos θ)); "
+                                                        "capsule: ε of R(1 + ε cos kz)")
 
 
 MODELS = ("paper", "surface-tension", "liquid")
@@ -114,6 +120,10 @@ class Forces:
     merge_gap: float = spec(0.5, range=(0.0, 10.0), doc="merge when surfaces come this close, in mean edge lengths")
     split: bool = spec(True, doc="liquid: a neck thinner than split_radius is cut and both sides capped")
     split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
+    smoothing: float = spec(0.0, range=(0.0, 0.5), doc="liquid: tangential smoothing of the vertices each step, as a "
+                                                       "fraction of the umbrella step (φ moves with them; 0: off)")
+    neck_edges: int = spec(0, range=(0, 64), doc="liquid: remesh a thinning neck finer, to keep this many edges around "
+                                                 "it (down to a quarter of the start's edge; 0: off); the time step follows")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
     repulsion: str = spec("auto", choices=("direct", "barnes-hut", "auto"),

@@ -211,7 +211,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
                     state = driver.state
                     _checkpoint(out, driver, book)
                     break
-                state = driver.state
+                state, limit = driver.state, driver.limit  # a refined neck shortens the step: more of them
                 elapsed = time.perf_counter() - t
                 if first:
                     timings["first_step_s"] = elapsed

@@ -1,0 +1,109 @@
+"""Bench rows for the Rayleigh–Plateau instability and pinch-off (liquid model on meshes.capsule).
+Units γ = ρ = R = 1: lengths in R, times in √(ρR³/γ). Each function returns a dict of plain numbers.
+
+    python -m tifluid.bench_pinch            # every row, printed (about 15 minutes on 2 cores)
+    python -m tifluid.bench_pinch growth     # one of: growth, oscillation, pinch
+"""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from . import rayleigh_plateau as rp
+
+
+def growth_rate(around: int = 16, t_end: float = 4.5, kR: float = rp.FASTEST) -> dict:
+    """σ of b₀·cosh σt fitted over t ≤ t_end on a 4λ capsule, against Rayleigh's."""
+    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=4)
+    sigma, b0 = rp.fit_growth(t, b)
+    exact = float(np.sqrt(rp.rayleigh_sigma_squared(kR)))
+    return dict(kR=kR, around=around, t_end=t_end, sigma=sigma, rayleigh=exact, error=sigma / exact - 1,
+                b0=b0, growth=b[-1] / b[0], steps=len(t) - 1, s_per_step=per_step)
+
+
+def oscillation(around: int = 16, t_end: float = 8.0, kR: float = 1.2) -> dict:
+    """ω of c + b₀·cos ωt fitted over t ≤ t_end on an 8λ capsule, against Rayleigh's."""
+    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=8)
+    omega, b0, c = rp.fit_oscillation(t, b)
+    exact = float(np.sqrt(-rp.rayleigh_sigma_squared(kR)))
+    return dict(kR=kR, around=around, t_end=t_end, omega=omega, rayleigh=exact, error=omega / exact - 1,
+                b0=b0, offset=c, steps=len(t) - 1, s_per_step=per_step)
+
+
+def pinch_preset(around: int = 16, duration: float = 8.0, **forces):
+    """The `pinch` preset in units γ = ρ = R = 1."""
+    from pathlib import Path
+
+    import tomllib
+
+    from . import presets
+
+    path = Path(__file__).resolve().parent.parent / "presets" / "pinch.toml"
+    data = tomllib.loads(path.read_text())
+    data["mesh"] |= dict(radius=1.0, around=around)
+    data["fluid"] |= dict(surface_tension=1.0, density=1.0)
+    data["run"] |= dict(duration=duration)
+    data["forces"] |= forces
+    return presets.from_dict(data, str(path), path.parent)
+
+
+def thinnest(x, faces, reach: float = 4.0) -> float:
+    """Half the smallest local thickness (the thinnest neck's radius)."""
+    from .intersect import inward_thickness
+
+    return float(np.min(inward_thickness(x, faces, reach)) / 2)
+
+
+def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> dict:
+    """The `pinch` preset run through the Driver (smoothing, neck refinement, split): when and at
+    what neck radius it split, the drops' target and mesh volumes against the start."""
+    from . import meshes, surface
+    from .driver import Driver
+
+    driver = Driver(pinch_preset(around, duration, **forces))
+    top = driver.scene.topology
+    start_volume = meshes.signed_volume(driver.state.x, top.faces)
+    history, t0, steps = [], time.perf_counter(), 0
+    error = None
+    try:
+        while driver.state.step < driver.limit:
+            driver.advance(1)
+            steps += 1
+            x, top = driver.state.x, driver.scene.topology
+            if driver.state.step % 10 == 0 or driver.events and driver.events[-1]["step"] == driver.state.step:
+                row = dict(t=driver.state.time, step=driver.state.step, drops=top.n_droplets,
+                           vertices=top.n_vertices, dt=driver.integrator.dt,
+                           neck=min(thinnest(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)),
+                           min_angle=min(surface.min_angle(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)))
+                history.append(row)
+                if log:
+                    print(row, flush=True, file=log)
+    except Exception as e:  # the report says how far it got
+        error = f"{type(e).__name__}: {e}"
+    seconds = time.perf_counter() - t0
+    x, top = driver.state.x, driver.scene.topology
+    splits = [e for e in driver.events if e["kind"] == "split"]
+    mesh_volumes = [meshes.signed_volume(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)]
+    return dict(around=around, t=driver.state.time, steps=steps, s_per_step=seconds / max(steps, 1),
+                error=error, drops=top.n_droplets, splits=[(e["time"], e["neck_radius"]) for e in splits],
+                remeshes=sum(e["kind"] == "remesh" for e in driver.events),
+                volume_error=sum(mesh_volumes) / start_volume - 1,
+                target_error=sum(d.volume for d in driver.scene.droplets) / start_volume - 1,
+                volumes=mesh_volumes, history=history)
+
+
+ROWS = {"growth": growth_rate, "oscillation": oscillation, "pinch": pinch_off}
+
+
+def main(argv=None) -> None:
+    names = (argv if argv is not None else sys.argv[1:]) or list(ROWS)
+    for name in names:
+        row = ROWS[name](log=sys.stdout) if name == "pinch" else ROWS[name]()
+        row.pop("history", None)
+        print(name, row, flush=True)
+
+
+if __name__ == "__main__":
+    main()
