@@ -68,7 +68,8 @@ class Driver:
             thin = surgery.necks(x, top, f.split_radius * edge)
             before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
             # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
-            pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)]
+            pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)
+                        and 0 < surgery.section_radius(x, top, n) < 2 * f.split_radius * edge]
             if pinching:
                 change = surgery.split(x, top, self.scene.droplets, pinching[0], target_edge=edge)
         if change is None:

@@ -72,15 +72,22 @@ def capsule_liquid(kR: float, around: int = 16, wavelengths: float = 4.0, amplit
 
 
 def amplitude_history(kR: float, t_end: float, around: int = 16, wavelengths: float = 4.0,
-                      amplitude: float = 0.02, fit_wavelengths: float = 1.0, **liquid):
-    """(t, b, seconds per step): the central profile amplitude b(t) of a capsule run to `t_end`."""
+                      amplitude: float = 0.02, fit_wavelengths: float = 1.0, smoothing: float = 0.1, **liquid):
+    """(t, b, seconds per step): the central profile amplitude b(t) of a capsule run to `t_end`,
+    with `smoothing` (flow_upkeep.smoothed) after each step: vertices that only follow the flow
+    wreck the retracting end bulbs (t ≈ 3.3 at 16 around) and the run blows up."""
     import time
 
+    from .flow_upkeep import smoothed
+
     model, state = capsule_liquid(kR, around, wavelengths, amplitude, **liquid)
+    faces = model.topology.faces
     t, b = [0.0], [profile_amplitude(state.x, kR, fit_wavelengths)[1]]
     start = time.perf_counter()
     while state.time < t_end - 1e-9:
         model.step(state)
+        if smoothing:
+            state.x, state.phi = smoothed(state.x, faces, state.phi, smoothing)
         t.append(state.time)
         b.append(profile_amplitude(state.x, kR, fit_wavelengths)[1])
     per_step = (time.perf_counter() - start) / max(len(t) - 1, 1)

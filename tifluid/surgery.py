@@ -35,7 +35,7 @@ from .intersect import inward_thickness, self_intersections, vertex_normals
 from .metrics import solid_moments
 from .topology import Topology
 
-__all__ = ["contacts", "merge", "necks", "split", "Neck", "self_intersections", "closed_surface_problem"]
+__all__ = ["contacts", "merge", "necks", "section_radius", "split", "Neck", "self_intersections", "closed_surface_problem"]
 
 
 # --- meshes <-> manifold3d -------------------------------------------------------------------
@@ -240,6 +240,18 @@ def necks(x, topology: Topology, min_radius: float) -> list:
             centre = v[i] - normals[i] * thick[i] / 2
             out.append(Neck(d, tuple(map(float, centre)), tuple(map(float, axis)), float(thick[i] / 2)))
     return out
+
+
+def section_radius(x, topology: Topology, neck: Neck) -> float:
+    """√(area/π) of the droplet's cross-section through `neck` (its plane, the piece around its
+    point): the neck's radius measured on the whole section, 0 if the plane misses the liquid
+    there. A single vertex's inward ray can read a spike or a bad triangle as a thin place."""
+    v, f = topology.droplet_mesh(neck.droplet, np.asarray(x, np.float64))
+    rot, origin = _frame(neck.normal), np.asarray(neck.point, float)
+    size = neck.radius / 10
+    probe = manifold3d.CrossSection.square((size, size), True)
+    pieces = [s for s in to_manifold((v - origin) @ rot.T, f).slice(0.0).decompose() if (s ^ probe).area() > 0]
+    return float(np.sqrt(pieces[0].area() / np.pi)) if pieces else 0.0
 
 
 def _frame(normal) -> np.ndarray:
