@@ -270,3 +270,13 @@ def test_the_console_script_prints_only_the_error_for_an_infinite_coordinate(tmp
                            "--out", str(tmp_path / "o")], capture_output=True, text=True, timeout=120)
     assert proc.returncode == 2 and proc.stdout == ""
     assert proc.stderr.count("\n") == 1 and proc.stderr.startswith("tifluid: error: "), proc.stderr
+
+
+def test_the_surface_tension_model_refuses_a_mesh_too_large_to_factorise_quickly(tmp_path, capsys):
+    from tifluid.cli import main
+
+    out = tmp_path / "big"
+    code = main(["run", "tension-paper", "--out", str(out), "--quiet", "--set", "mesh.level=7"])  # 65538 vertices
+    err = capsys.readouterr().err
+    assert code == 2 and "at most 20000 vertices" in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -9,7 +9,8 @@ run to convergence, stored in benchmarks/tension_reference.json (made by
   until the area is reached) and `g` followed by Newton steps (`hessian_seek`), capped at
   120 s; if neither got there, the ratio printed is a lower bound.
 - tifluid: the whole `tifluid run tension-ellipsoid` command on the same mesh, its own process,
-  start-up included, Taichi's disk cache warm, run to its own (stricter) convergence.
+  start-up included, Taichi's disk cache warm, stopped by its own convergence test at a relative
+  area change of 1e-6 a step (its final area is then checked to be at or below A*(1 + 1e-4)).
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from . import evolver, meshes, metrics
 REFERENCE = Path(__file__).resolve().parent.parent / "benchmarks" / "tension_reference.json"
 SUBDIVISIONS = {2562: 4, 10242: 5}
 CAP_S = 120.0
+TOLERANCE = 1e-6  # the run's stop: relative area change per step, far below A*'s 1e-4 (checked after)
 SCRIPTS = {
     "g": "U\nwhile total_area > {target:.15g} do g 10\nquit 0\n",
     "g+hessian_seek": "U\ng 50\nwhile total_area > {target:.15g} do {{ hessian_seek; g 10 }}\nquit 0\n",
@@ -49,13 +51,14 @@ def _model(v, f, tolerance=1e-8):
 
 def tifluid_time(v, f, target: float, n_vertices: int):
     """(seconds, steps, area): the whole `tifluid run tension-ellipsoid` command at this size, as
-    its own process (start-up included, Taichi's disk cache warm), run to its own convergence
-    (tolerance 1e-8, past A*(1 + 1e-4)); the area is its final.ply's, checked against `target`."""
+    its own process (start-up included, Taichi's disk cache warm), run until its area changes by
+    less than TOLERANCE a step; the area is its final.ply's, checked against `target`."""
     radius = (3 * meshes.signed_volume(v, f) / (4 * np.pi)) ** (1 / 3)  # the bench's mesh, unscaled
     with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
         command = [sys.executable, "-m", "tifluid", "run", "tension-ellipsoid", "--out", str(Path(tmp) / "run"),
                    "--quiet", "--set", f"mesh.subdivisions={SUBDIVISIONS[n_vertices]}",
-                   "--set", f"mesh.radius={radius!r}", "--set", "output.frames=false", "--set", "output.video=false"]
+                   "--set", f"mesh.radius={radius!r}", "--set", "output.frames=false", "--set", "output.video=false",
+                   "--set", f"run.tolerance={TOLERANCE!r}"]
         t0 = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         seconds = time.perf_counter() - t0

@@ -37,6 +37,9 @@ from ..sparse import SymmetricSolver
 from ..errors import BadInput
 
 DTYPES = {"f32": np.float32, "f64": np.float64}
+# One sparse factorisation (Eigen LDLT, which no signal can stop) takes about 1 s at 10242
+# vertices here and grows like N^1.5: at this size it stays within a few seconds, under 10.
+MAX_VERTICES = 20000
 MU_START, MU_MIN, MU_MAX = 1.0, 1e-8, 1e10
 MU_NORMAL = 1e-3  # on a wall, below this shift the steps move vertices along their normals only
 
@@ -59,6 +62,9 @@ class SurfaceTension:
 
     def rebuild(self, scene, state) -> None:
         top = scene.topology
+        if top.n_vertices > MAX_VERTICES:
+            raise BadInput(f"[mesh]: the surface-tension model takes at most {MAX_VERTICES} vertices (each step's "
+                           f"sparse factorisation cannot be interrupted); expected fewer, got {top.n_vertices}")
         self.scene, self.topology = scene, top
         self.faces = top.faces
         self.target = np.array([d.volume for d in scene.droplets], np.float64)
