@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import build, meshes, metrics
+from .errors import BadInput, TopologyError
 from .topology import Topology
 
 
@@ -200,9 +201,14 @@ class Driver:
         return bool(getattr(self.integrator, "converged", False))
 
     def set_scene(self, scene, state) -> None:
-        """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on."""
+        """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on. A scene the
+        model cannot take (too many vertices after a refinement) stops the run as diverged (exit 3):
+        the preset was fine, the run went where the model cannot follow."""
         self.scene, self.state, self._parts = scene, state, None
-        self.integrator.rebuild(scene, state)
+        try:
+            self.integrator.rebuild(scene, state)
+        except BadInput as exc:
+            raise TopologyError(f"after a merge, split or remesh at step {state.step}: {exc}", state.step) from None
         self._follow_edges()
         self.previous = state.x.copy()
 

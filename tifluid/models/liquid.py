@@ -39,6 +39,7 @@ from ..errors import BadInput
 from ..state import State
 
 PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
+ENERGY_GROWTH = 0.05  # the total energy may grow by this fraction over the run's first step, no more
 DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
 
 
@@ -196,6 +197,7 @@ class Liquid:
         self._given_dt = None if dt is None or dt == "auto" else float(dt)
         if self._given_dt is not None and not (np.isfinite(self._given_dt) and self._given_dt > 0):
             raise BadInput(f"[run] dt: expected a positive number of seconds or \"auto\", got {dt}")
+        self.energy0 = None  # the first step's total energy (see _check_energy)
         self.rebuild(scene, None)
 
     # ------------------------------------------------------------------ scene and time step
@@ -286,10 +288,24 @@ class Liquid:
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
             from ..errors import Diverged
             raise Diverged("liquid: non-finite positions or potential", state.step)
+        self._check_energy(x, phi, q, mass, state.step)
         state.x, state.phi = x_new, phi_new
         state.extra["q"] = q
         state.step += 1
         state.time += self.dt
+
+    def _check_energy(self, x, phi, q, mass, step) -> None:
+        """Potential flow keeps its total energy (viscosity only takes it away; a merge turns
+        surface energy into motion): one that has grown by ENERGY_GROWTH over the first step's is
+        an instability, a Diverged, not a run that goes on."""
+        kinetic = 0.5 * self.rho * float((mass * phi * q).sum())
+        energy = kinetic + self.gamma * float(surface.areas_volumes(x, self.topology)[0].sum())
+        if self.energy0 is None:
+            self.energy0 = energy
+        elif energy > self.energy0 * (1 + ENERGY_GROWTH):
+            from ..errors import Diverged
+            raise Diverged(f"liquid: the total energy grew {energy / self.energy0:.2f}x (unstable: the time step is "
+                           "too long for this mesh, or a merged or split mesh is too coarse)", step + 1)
 
     # ------------------------------------------------------------------ start and metrics
     def initial_state(self, x, mode=0, amplitude=0.0, squeeze_mode=0, squeeze_speed=0.0, axis=(0, 0, 1),
