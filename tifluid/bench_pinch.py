@@ -14,21 +14,34 @@ import numpy as np
 from . import rayleigh_plateau as rp
 
 
+FILTER = 0.005  # φ relaxed 0.5% per step: without it the 16-around run blows up at t ≈ 4 (the end bulbs)
+
+
+def _sane(t, b):
+    """The samples before the run broke down (|b| past the thread's radius, or not finite)."""
+    bad = np.flatnonzero(~(np.isfinite(b) & (np.abs(b) < 0.5)))
+    n = bad[0] if len(bad) else len(t)
+    return t[:n], b[:n]
+
+
 def growth_rate(around: int = 16, t_end: float = 4.5, kR: float = rp.FASTEST) -> dict:
-    """σ of b₀·cosh σt fitted over t ≤ t_end on a 4λ capsule, against Rayleigh's."""
-    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=4)
+    """σ of b₀·cosh σt fitted over t ≤ t_end on a 4λ capsule (t_fit: the samples before any
+    breakdown), against Rayleigh's."""
+    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=4, filter=FILTER)
+    t, b = _sane(t, b)
     sigma, b0 = rp.fit_growth(t, b)
     exact = float(np.sqrt(rp.rayleigh_sigma_squared(kR)))
-    return dict(kR=kR, around=around, t_end=t_end, sigma=sigma, rayleigh=exact, error=sigma / exact - 1,
+    return dict(kR=kR, around=around, t_end=t_end, t_fit=float(t[-1]), sigma=sigma, rayleigh=exact, error=sigma / exact - 1,
                 b0=b0, growth=b[-1] / b[0], steps=len(t) - 1, s_per_step=per_step)
 
 
 def oscillation(around: int = 16, t_end: float = 8.0, kR: float = 1.2) -> dict:
     """ω of c + b₀·cos ωt fitted over t ≤ t_end on an 8λ capsule, against Rayleigh's."""
-    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=8)
+    t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=8, filter=FILTER)
+    t, b = _sane(t, b)
     omega, b0, c = rp.fit_oscillation(t, b)
     exact = float(np.sqrt(-rp.rayleigh_sigma_squared(kR)))
-    return dict(kR=kR, around=around, t_end=t_end, omega=omega, rayleigh=exact, error=omega / exact - 1,
+    return dict(kR=kR, around=around, t_end=t_end, t_fit=float(t[-1]), omega=omega, rayleigh=exact, error=omega / exact - 1,
                 b0=b0, offset=c, steps=len(t) - 1, s_per_step=per_step)
 
 
