@@ -381,6 +381,8 @@ def _zipped(a0, na, oa, b0, nb, ob):
             i += 1
         else:
             out.append([a0 + i % na, b0 + (j + 1) % nb, b0 + j % nb])
+            j += 1
+    return out
 
 
 def _stitch(lower, lower_angles, upper, upper_angles):
