@@ -12,9 +12,11 @@ member's start mesh runs under `model = "surface-tension"` until it converges (a
 `report.tension_max_steps`): its final shape, its numbers, and each column's wall time (the run,
 the tension run, Evolver). A liquid member gets its energies and mode amplitudes over time with
 Rayleigh's period, its measured period and (viscous) decay rate; a member with several
-droplets, its droplet count, volumes and merges/splits (tifluid.report_physics). Every render of every member
-shares one camera distance and field of view (framed on the largest shape shown), so sizes
-compare across members; `report.camera = "each"` frames each member on its own.
+droplets, its droplet count, volumes and merges/splits (tifluid.report_physics); members on walls,
+their contact angles beside Young's and the exact cap, in one Walls table (tifluid.report_walls;
+Evolver's closed-mesh minimiser is not run on them). Every render of every member shares one
+camera distance and field of view (framed on the largest shape shown), so sizes compare across
+members; `report.camera = "each"` frames each member on its own.
 
 The inputs are presets or *report presets*. A report preset lists its members and settings
 shared by all of them::
@@ -44,7 +46,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__, evolver, fileio, metrics, presets, report_physics, report_runs, runner
+from . import __version__, evolver, fileio, metrics, presets, report_physics, report_runs, report_walls, runner
 from .errors import BadInput
 from .report_pages import (EVOLVER_ROW, PLOTS, TABLE, TENSION_ROW, contact_sheet, fmt, metric_rows,  # noqa: F401
                            plot, png_bytes, summary_rows, to_html, to_markdown)
@@ -287,7 +289,8 @@ def _evolver_entry(found, faces, final: dict, volume0: float, status: str) -> di
     if status != "ok":
         text = {"not installed": NOT_INSTALLED, "failed": "Surface Evolver did not finish (error or timeout)",
                 "skipped": "not run: the run diverged",
-                "liquid": "not run: a liquid's shape is in motion, not at an area minimum"}[status]
+                "liquid": "not run: a liquid's shape is in motion, not at an area minimum",
+                "walls": "not run: its closed-mesh minimiser does not apply to a drop open on a wall"}[status]
         return {"status": status, "text": text, "kind": None, "metrics": None, "table": None}
     m = _clean(metrics.shape_metrics(found, faces))
     v = verdict(m, final)
@@ -371,8 +374,8 @@ def _runs(settings, members, say, progress) -> list:
             tension = report_runs.simulate(report_runs.tension_preset(p, settings.tension_max_steps), (), progress,
                                            f"{member.name} (surface tension)")
         found, e_status, e_wall = None, "not installed", None
-        if p.forces.model == "liquid":
-            e_status = "liquid"
+        if p.forces.model == "liquid" or p.walls:
+            e_status = "liquid" if p.forces.model == "liquid" else "walls"
         elif use_evolver and run.status != "diverged":
             say(f"{member.name}: Surface Evolver from the final shape, {settings.evolver_iterations} iterations")
             found, e_wall = report_runs.evolver_from(run.snapshots[run.final], settings.evolver_iterations)
@@ -437,6 +440,7 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
             "camera": {"distance": camera.distance, "fov": camera.fov}, "files": files,
             "series": {k: [r.get(k) for r in clean] for k in ("step", *metrics.FIELDS)},
             "events": run.events, "liquid": None, "droplets": None,
+            "walls": report_walls.walls(run.rows[-1], p) if p.walls else None,
         }
         if p.forces.model == "liquid":
             plots = (f"{name}/energy.png", f"{name}/modes.png")
@@ -470,7 +474,7 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
                              "shape shown, so sizes compare." if settings.camera == "shared" else
                              "Each member is framed on its own shapes.")},
         "plots": {key: f"plots/{key}.png" for key, _, _ in PLOTS},
-        "finding": finding(entries, use_evolver),
+        "finding": finding(entries, use_evolver), "walls": report_walls.section(entries),
         "members": entries,
     }
     for key, label, scale in PLOTS:

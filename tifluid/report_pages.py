@@ -192,6 +192,8 @@ def to_html(report: dict, pngs: dict) -> str:
                              + "</tr>")
     parts.append("</tbody></table>")
 
+    if report.get("walls"):
+        parts.append(_section_html(report["walls"], pngs, level=2, table_id="walls"))
     parts.append("<h2>Over the run</h2><div class=\"plots\">")
     for key, label, _ in PLOTS:
         parts.append(f"<img src=\"{data_uri(pngs[report['plots'][key]])}\" alt=\"{e(label)} over steps\">")
@@ -244,7 +246,7 @@ def to_markdown(report: dict) -> str:
             rules(report), "",
             "## Summary", "", f"**{report['finding']}**", "", _md_table(SUMMARY_HEAD, summary_rows(report)), "",
             "## Shape metrics", "", _md_table(METRIC_HEAD, [r for m in report["members"] for r in metric_rows(m)]),
-            "", "## Over the run", ""]
+            *(_section_md(report["walls"], level=2) if report.get("walls") else []), "", "## Over the run", ""]
     out += [f"![{label}]({report['plots'][key]})" for key, label, _ in PLOTS]
     for m in report["members"]:
         img = m["images"]
@@ -261,21 +263,23 @@ def to_markdown(report: dict) -> str:
     return "\n".join(out) + "\n"
 
 
-def _section_html(section: dict, pngs: dict) -> str:
-    """A member's physics section (report_physics): title, sentences, a table, its plots."""
+def _section_html(section: dict, pngs: dict, level: int = 3, table_id: str = "") -> str:
+    """A physics section (report_physics, report_walls): title, sentences, a table, its plots."""
     e = html.escape
-    parts = [f"<h3>{e(section['title'])}</h3>"] + [f"<p>{e(line)}</p>" for line in section["lines"]]
+    parts = [f"<h{level}>{e(section['title'])}</h{level}>"] + [f"<p>{e(line)}</p>" for line in section["lines"]]
     table = section["table"]
     if table:
-        parts.append("<table class=\"events\"><thead><tr>" + _cells(table["head"], head=True) + "</tr></thead><tbody>"
+        attr = f' id="{e(table_id)}"' if table_id else ' class="events"'
+        parts.append(f"<table{attr}><thead><tr>" + _cells(table["head"], head=True) + "</tr></thead><tbody>"
                      + "".join("<tr>" + _cells(r) + "</tr>" for r in table["rows"]) + "</tbody></table>")
-    parts.append("<div class=\"plots\">" + "".join(_figure(pngs[path], caption, caption)
-                                                   for path, caption in section["images"]) + "</div>")
+    if section["images"]:
+        parts.append("<div class=\"plots\">" + "".join(_figure(pngs[path], caption, caption)
+                                                       for path, caption in section["images"]) + "</div>")
     return "\n".join(parts)
 
 
-def _section_md(section: dict) -> list:
-    out = ["", f"### {section['title']}", ""] + [line + "\n" for line in section["lines"]]
+def _section_md(section: dict, level: int = 3) -> list:
+    out = ["", f"{'#' * level} {section['title']}", ""] + [line + "\n" for line in section["lines"]]
     if section["table"]:
         out += [_md_table(section["table"]["head"], section["table"]["rows"]), ""]
     return out + [f"![{caption}]({path})" for path, caption in section["images"]]
