@@ -3,19 +3,37 @@
 Writes into docs/ (or the folder given): `paper-first.png` and `paper-last.png` (the paper
 preset's first and last frames, as `tifluid run presets/paper.toml` renders them), `presets.png`
 (the final frame of every shipped run preset, side by side, labelled in the README's order) and
-`glass.png` (the paper's final drop ray-traced as water in front of the checker); then prints
-the README's shape table (Markdown) on stdout. `tests/test_readme.py` reruns that table.
+`glass.png` (the paper's final drop ray-traced as water in front of the checker), one labelled
+contact sheet per physics group (`tension.png`, `walls.png`, `liquid.png`: see PHYSICS); then
+prints the README's shape table (Markdown) on stdout. `tests/test_readme.py` reruns that table.
 """
 from __future__ import annotations
 
 import sys
 from pathlib import Path
 
+import numpy as np
+
 
 from . import frames, metrics, presets, runner
+from .driver import Driver
 from .report_pages import contact_sheet
 
 SHOWN = ("paper", "icosphere", "football", "football-fixed", "cube", "ellipsoid")
+# The physics presets, one frame each: the statics converged, the liquids at a telling moment,
+# which becomes their run.duration (Rayleigh periods of the 2 cm ball: l = 2 0.74 s, l = 3 0.39 s)
+PHYSICS = {
+    "tension.png": [(n, None) for n in ("tension-football", "tension-paper", "tension-cube", "tension-ellipsoid",
+                                        "tension-blob", "merge", "merge-unequal")],
+    "walls.png": [(n, None) for n in ("sessile", "hydrophilic", "hydrophobic", "box")],
+    "liquid.png": [("wobble", 0.37),  # half a period: squashed the other way
+                   ("wobble-l3", 0.195),  # half a period: the pear turned over
+                   ("squeeze", 0.185),  # a quarter period: the squeeze at its deepest
+                   ("wobble-viscous", 0.37),  # as wobble, smaller
+                   ("collide", 0.10),  # just before the drops touch
+                   ("pinch", 0.022)],  # the ends just pinched off
+}
+TILE = 200  # pixels, each side
 TABLE_HEAD = "| preset | steps | pole ratio | sphericity | radius dev. | V/V0 |"
 
 
@@ -52,6 +70,32 @@ def picture(preset, vertices, faces, camera_vertices, **style):
                          height=r.height, ssaa=r.ssaa, **(runner.render_style(preset) | style))
 
 
+def physics_frame(name: str, duration: float | None = None):
+    """The last frame of `name` stepped to its end (to `duration` simulated seconds if given),
+    walls drawn, labelled with the name and the time."""
+    sets = [f"render.width={TILE}", f"render.height={TILE}"] + ([f"run.duration={duration}"] if duration else [])
+    preset = presets.load(name, sets)
+    driver = Driver(preset)
+    start = driver.state.x.copy()
+    try:
+        while not driver.finished:
+            driver.advance(1)
+        walls = [(w.point, w.normal) for w in driver.scene.walls]
+        image = picture(preset, driver.state.x, driver.faces, start, walls=walls)
+    finally:
+        driver.close()
+    return labelled(image, f"{name}, t = {duration:g} s" if duration else name)
+
+
+def labelled(image, text: str):
+    """The image with `text` in light grey, top left (Pillow's default font)."""
+    from PIL import Image, ImageDraw
+
+    picture_ = Image.fromarray(image)
+    ImageDraw.Draw(picture_).text((6, 4), text, fill=(235, 235, 235))
+    return np.asarray(picture_)
+
+
 def main(out: Path = Path("docs")) -> str:
     rows, finals = [], []
     for name in SHOWN:
@@ -62,8 +106,11 @@ def main(out: Path = Path("docs")) -> str:
             frames.write_png(out / "paper-last.png", picture(preset, final, faces, start))
             glass = presets.load(name, ['render.shading="glass"'])
             frames.write_png(out / "glass.png", picture(glass, final, faces, start))
-        finals.append(picture(presets.load(name, ["render.width=200", "render.height=200"]), final, faces, start))
+        finals.append(picture(presets.load(name, [f"render.width={TILE}", f"render.height={TILE}"]), final, faces, start))
     frames.write_png(out / "presets.png", contact_sheet(finals, columns=len(finals)))
+    for sheet, shown in PHYSICS.items():
+        tiles = [physics_frame(name, duration) for name, duration in shown]
+        frames.write_png(out / sheet, contact_sheet(tiles, columns=min(len(tiles), 4)))
     return shape_table(rows)
 
 
