@@ -23,15 +23,15 @@ SHOWN = ("paper", "icosphere", "football", "football-fixed", "cube", "ellipsoid"
 # The physics presets, one frame each: the statics converged, the liquids at a telling moment,
 # which becomes their run.duration (Rayleigh periods of the 2 cm ball: l = 2 0.74 s, l = 3 0.39 s)
 PHYSICS = {
-    "tension.png": [(n, None) for n in ("tension-football", "tension-paper", "tension-cube", "tension-ellipsoid",
+    "tension.png": [(n,) for n in ("tension-football", "tension-paper", "tension-cube", "tension-ellipsoid",
                                         "tension-blob", "merge", "merge-unequal")],
-    "walls.png": [(n, None) for n in ("sessile", "hydrophilic", "hydrophobic", "box")],
+    "walls.png": [(n,) for n in ("sessile", "hydrophilic", "hydrophobic", "box")],
     "liquid.png": [("wobble", 0.37),  # half a period: squashed the other way
                    ("wobble-l3", 0.195),  # half a period: the pear turned over
                    ("squeeze", 0.185),  # a quarter period: the squeeze at its deepest
                    ("wobble-viscous", 0.37),  # as wobble, smaller
-                   ("collide", 0.10),  # just before the drops touch
-                   ("pinch", 0.022)],  # the ends just pinched off
+                   ("collide", 0.10, "render.azimuth=90"),  # side on, just before they touch (the merge diverges yet)
+                   ("pinch", 0.015)],  # end bulbs, necks thinning (it diverges at 17 ms yet)
 }
 TILE = 200  # pixels, each side
 TABLE_HEAD = "| preset | steps | pole ratio | sphericity | radius dev. | V/V0 |"
@@ -70,10 +70,10 @@ def picture(preset, vertices, faces, camera_vertices, **style):
                          height=r.height, ssaa=r.ssaa, **(runner.render_style(preset) | style))
 
 
-def physics_frame(name: str, duration: float | None = None):
-    """The last frame of `name` stepped to its end (to `duration` simulated seconds if given),
-    walls drawn, labelled with the name and the time."""
-    sets = [f"render.width={TILE}", f"render.height={TILE}"] + ([f"run.duration={duration}"] if duration else [])
+def physics_frame(name: str, duration: float | None = None, *sets: str):
+    """The last frame of `name` stepped to its end (to `duration` simulated seconds if given, with
+    the --set overrides `sets`), walls drawn, labelled with the name and the time."""
+    sets = [f"render.width={TILE}", f"render.height={TILE}", *sets] + ([f"run.duration={duration}"] if duration else [])
     preset = presets.load(name, sets)
     driver = Driver(preset)
     start = driver.state.x.copy()
@@ -109,7 +109,7 @@ def main(out: Path = Path("docs")) -> str:
         finals.append(picture(presets.load(name, [f"render.width={TILE}", f"render.height={TILE}"]), final, faces, start))
     frames.write_png(out / "presets.png", contact_sheet(finals, columns=len(finals)))
     for sheet, shown in PHYSICS.items():
-        tiles = [physics_frame(name, duration) for name, duration in shown]
+        tiles = [physics_frame(*entry) for entry in shown]
         frames.write_png(out / sheet, contact_sheet(tiles, columns=min(len(tiles), 4)))
     return shape_table(rows)
 
