@@ -396,7 +396,7 @@ def read_toml(path: str | Path) -> dict:
 def resolve_path(name: str | Path) -> Path:
     """A preset path as given, or the name of a shipped preset (`paper`, `paper.toml`)."""
     path = Path(name)
-    if not path.exists():
+    if not path.exists() or (path.is_dir() and len(path.parts) == 1):  # `merge` beside an out folder named merge
         candidate = PRESET_DIR / (path.name if path.suffix == ".toml" else f"{path.name}.toml")
         if candidate.is_file():
             return candidate
