@@ -332,7 +332,7 @@ def markdown_table(result: dict) -> str:
         ("rasteriser, 300x300, 1280 triangles", f"{result['raster_ms_1280_tris_300px']:.2f} ms per frame"),
         ("glass, 300x300 (adaptive anti-aliasing), " + " / ".join(str(g["triangles"]) for g in result["glass"])
          + " triangles", " / ".join(f"{g['ms_per_frame']:.0f}" for g in result["glass"]) + " ms per frame"),
-        ("interactive loop, " + " / ".join(result["viewer_fps"]) + " vertices",
+        ("interactive loop, " + " / ".join(map(str, result["viewer_fps"])) + " vertices",
          " / ".join(f"{fps:.0f}" for fps in result["viewer_fps"].values()) + " frames per second"),
         ("`paper` preset end to end (100 steps, 100 PNGs, MP4)", f"{result['paper_run_s']:.2f} s"),
     ]
