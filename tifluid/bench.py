@@ -335,6 +335,7 @@ def markdown_table(result: dict) -> str:
         ("interactive loop, " + " / ".join(map(str, result["viewer_fps"])) + " vertices",
          " / ".join(f"{fps:.0f}" for fps in result["viewer_fps"].values()) + " frames per second"),
         ("`paper` preset end to end (100 steps, 100 PNGs, MP4)", f"{result['paper_run_s']:.2f} s"),
+        ("first use, fresh process, warm disk cache", _first_use_line(result["first_use"]).split(": ", 1)[1]),
     ]
     from .bench_physics import lines as physics_lines
 

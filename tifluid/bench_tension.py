@@ -10,7 +10,7 @@ run to convergence, stored in benchmarks/tension_reference.json (made by
   120 s; if neither got there, the ratio printed is a lower bound.
 - tifluid: the whole `tifluid run tension-ellipsoid` command on the same mesh, its own process,
   start-up included, Taichi's disk cache warm, stopped by its own convergence test at a relative
-  area change of 1e-6 a step (its final area is then checked to be at or below A*(1 + 1e-4)).
+  area change of 1e-5 a step (its final area is then checked to be at or below A*(1 + 1e-4)).
 """
 from __future__ import annotations
 
@@ -28,7 +28,7 @@ from . import evolver, meshes, metrics
 REFERENCE = Path(__file__).resolve().parent.parent / "benchmarks" / "tension_reference.json"
 SUBDIVISIONS = {2562: 4, 10242: 5}
 CAP_S = 120.0
-TOLERANCE = 1e-6  # the run's stop: relative area change per step, far below A*'s 1e-4 (checked after)
+TOLERANCE = 1e-5  # the run's stop: relative area change per step; its area is then checked <= A*(1 + 1e-4)
 SCRIPTS = {
     "g": "U\nwhile total_area > {target:.15g} do g 10\nquit 0\n",
     "g+hessian_seek": "U\ng 50\nwhile total_area > {target:.15g} do {{ hessian_seek; g 10 }}\nquit 0\n",
