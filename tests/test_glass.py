@@ -348,7 +348,9 @@ def test_the_bench_measures_what_a_run_renders():
     """`tifluid bench`'s glass rows use the settings a run's frames get: the Renderer's glass
     defaults (adaptive anti-aliasing on), refining the same pixels."""
     v, f = meshes.octasphere(2)
-    (row,) = glass.benchmark([("octasphere(2)", v, f)], size=48, repeat=1, warmup=0)
+    from tifluid.bench_glass import benchmark
+
+    (row,) = benchmark([("octasphere(2)", v, f)], size=48, repeat=1, warmup=0)
     with Renderer(48, 48) as r:
         r.render(v, f, shading="glass")
         assert row["adaptive"] is r._glass.adaptive is True and row["ssaa"] == r.ssaa == 1

@@ -245,7 +245,7 @@ def measure(quick: bool = False, log=lambda msg: None) -> dict:
     log("viewer fps")
     result["viewer_fps"] = viewer_fps(quick)
     log("glass")
-    from .glass import bench_rows
+    from .bench_glass import bench_rows
 
     result["glass"] = bench_rows(quick)
     log("paper run")

@@ -36,22 +36,29 @@ def available() -> bool:
     return shutil.which(COMMAND) is not None
 
 
-def datafile(vertices, faces) -> str:
-    """The closed mesh as Evolver datafile text; the body's volume constraint is the mesh's volume."""
-    v = np.asarray(vertices, np.float64)
-    f = np.asarray(faces, np.int64)
+def _edges_and_loops(faces, rim=frozenset()):
+    """Evolver's edge list and each face as a loop of signed edge numbers (negative: the edge run
+    backwards). Edges are stored low -> high, except `rim` edges, stored along the rim."""
     ids: dict = {}
     edges: list = []
     loops = []
-    for tri in f:
+    for tri in faces:
         loop = []
         for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
             key = (min(a, b), max(a, b))
             if key not in ids:
-                edges.append(key)
+                edges.append((a, b) if (a, b) in rim else key)
                 ids[key] = len(edges)
-            loop.append(ids[key] if a < b else -ids[key])  # stored low -> high; negative runs it backwards
+            loop.append(ids[key] if edges[ids[key] - 1] == (a, b) else -ids[key])
         loops.append(loop)
+    return edges, loops
+
+
+def datafile(vertices, faces) -> str:
+    """The closed mesh as Evolver datafile text; the body's volume constraint is the mesh's volume."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    edges, loops = _edges_and_loops(f)
     volume = signed_volume(v, f)
     sign = "" if volume >= 0 else "-"  # faces must point out of the body
     lines = ["// written by tifluid: one closed body at fixed volume, surface tension 1", "", "vertices"]
@@ -118,18 +125,7 @@ def wall_datafile(vertices, faces, contact_angle: float, volume: float) -> str:
     _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
     rim = {tuple(e) for e in directed[counts[inverse.ravel()] == 1].tolist()}
     on_line = {i for e in rim for i in e}
-    ids: dict = {}
-    edges: list = []
-    loops = []
-    for tri in f:
-        loop = []
-        for a, b in ((tri[0], tri[1]), (tri[1], tri[2]), (tri[2], tri[0])):
-            key2 = (min(a, b), max(a, b))
-            if key2 not in ids:
-                edges.append((a, b) if (a, b) in rim else key2)  # a rim edge stored along the line
-                ids[key2] = len(edges)
-            loop.append(ids[key2] if edges[ids[key2] - 1] == (a, b) else -ids[key2])
-        loops.append(loop)
+    edges, loops = _edges_and_loops(f, rim)
     lines = [f"// written by tifluid: a drop on z = 0 at contact angle {contact_angle:g}, surface tension 1",
              f"parameter angle = {contact_angle:.17g}", "#define WALLT (-cos(angle*pi/180))", "",
              "constraint 1", "formula: z = 0", "energy:", "e1: -(WALLT*y)", "e2: 0", "e3: 0",
