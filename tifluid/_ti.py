@@ -23,6 +23,21 @@ os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
 import taichi as ti  # noqa: E402
+from taichi.lang.ast import ast_transformer_utils as _ast_utils  # noqa: E402
+
+
+def _position(self, node) -> str:
+    """Where a kernel's AST node is, for Taichi's compile errors: file, line, function and the
+    source line. Taichi 1.7 builds this string for every node of every kernel it compiles, drawing
+    caret hints with textwrap, whether or not an error comes: that was half of its front end, which
+    runs again in every process (its offline cache skips only LLVM). This keeps the location and
+    drops the carets; the cache keys are unchanged (the string is not part of the IR's hash)."""
+    return (f'File "{self.file}", line {node.lineno + self.lineno_offset}, in {self.func.func.__name__}:\n'
+            f"{self.src[node.lineno - 1]}\n")
+
+
+if hasattr(getattr(_ast_utils, "ASTTransformerContext", None), "get_pos_info"):
+    _ast_utils.ASTTransformerContext.get_pos_info = _position
 
 from .errors import BadInput, Interrupted  # noqa: E402
 
@@ -53,7 +68,7 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
     with _captured():
         ti.init(**kwargs)
         _first_kernel()  # opens the kernel cache now, inside the capture
-    atexit.register(_shut_down)
+    atexit.register(shut_down)
     _state.update(want=(arch, threads or 0), arch=ti.lang.impl.current_cfg().arch.name)
     if arch == "gpu" and _state["arch"] not in ("cuda", "vulkan"):
         print("tifluid: no GPU found: running on the CPU", file=sys.stderr)
@@ -132,9 +147,12 @@ def _captured():
                 sys.stderr.write(tmp.read().decode(errors="replace"))
 
 
-def _shut_down() -> None:
-    """Shut Taichi down at exit while its messages are captured (it writes the kernel cache back
-    then). Fields and ndarrays left alive are released by Taichi as having no program."""
+def shut_down() -> None:
+    """Shut Taichi down (at exit) while its messages are captured: it writes the kernel cache back
+    then. Fields and ndarrays left alive are released by Taichi as having no program. Once only."""
+    if not _state or _state.get("down"):
+        return
+    _state["down"] = True
     try:
         with _captured():
             ti.reset()

@@ -270,5 +270,22 @@ def _main(argv) -> int:
         return 130
 
 
+def console() -> None:
+    """The `tifluid` command: main, then a quick exit. Every file is written and closed and every
+    thread joined when main returns, so the interpreter's teardown (module by module, then
+    Taichi's and LLVM's destructors: ~60 ms) has nothing left to do. Taichi shuts down first, as
+    at a normal exit, so its kernel cache is written back."""
+    code = main()
+    from . import _ti
+
+    _ti.shut_down()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more can reach it
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    console()

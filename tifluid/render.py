@@ -152,16 +152,15 @@ class _Buffers:
         fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.vbuf)
         self.u = ti.field(ti.f32)
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
-        self.lut = ti.field(ti.i32)
-        fb.dense(ti.i, LUT_SIZE).place(self.lut)
         self.tree = fb.finalize()
-        self.lut.from_numpy(_gamma_lut())
 
     @ti.kernel
     def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
                      faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), gouraud: ti.i32):
-        """`verts` (N, 3) and `faces` (F, 3) come flattened: 1-D indexing is much cheaper in Taichi."""
+                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), gouraud: ti.template()):
+        """`verts` (N, 3) and `faces` (F, 3) come flattened: 1-D indexing is much cheaper in Taichi.
+        `gouraud` (like shade's mode, wire and walls) is a compile-time choice: each kernel compiles
+        only the branch a frame uses, which keeps Taichi's per-process front end short."""
         n_verts = verts.shape[0] // 3
         n_faces = faces.shape[0] // 3
         for k in range(N_UNIFORMS):
@@ -199,7 +198,7 @@ class _Buffers:
                     inv_w = 0.0
             self.inv_w[v] = inv_w
             self.scr[v] = vec2i(ti.round(sx * ONE, ti.i64), ti.round(sy * ONE, ti.i64))
-            if gouraud:
+            if ti.static(gouraud):
                 self.vcol[v] = lit(vec3_at(self.u, U_ALBEDO), n, vec3_at(self.u, U_LIGHT),
                                    vec3_at(self.u, U_HALF))
         for y, x in self.vbuf:
@@ -241,7 +240,7 @@ class _Buffers:
                         w2 += (b[1] - a[1]) * ONE
 
     @ti.func
-    def sample(self, px, py, mode, wire):
+    def sample(self, px, py, mode: ti.template(), wire: ti.template(), walls: ti.template()):
         """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer, or of a wall in
         front of it (the sample's word is then cleared: `triangle_ids` reports what is visible)."""
         s = ti.static(self.ssaa)
@@ -262,31 +261,34 @@ class _Buffers:
             # Perspective-correct barycentrics: screen-space weights times 1/w, renormalised.
             mu = e * ti.math.vec3(self.inv_w[i], self.inv_w[j], self.inv_w[k])
             mu *= 1.0 / mu.sum()
-        wall = walls_render.WallHit(t=0.0, k=-1, odd=0)
-        if self.u[U_WALLS + walls_render.N_WALL_UNIFORMS - 2] > 0:
+        on_wall = False
+        if ti.static(walls):
             ray = unit(vec3_at(self.u, U_FWD) + (p.x / (self.width * s) * 2.0 - 1.0) * vec3_at(self.u, U_RIGHT)
                        + (1.0 - p.y / (self.height * s) * 2.0) * vec3_at(self.u, U_UP))
             at = mu[0] * self.pos[i] + mu[1] * self.pos[j] + mu[2] * self.pos[k]    # the drop's point here
             wall = walls_render.in_front(self.u, U_WALLS, vec3_at(self.u, U_EYE), ray, at, covered,
                                          -walls_render.tie(self.u, U_WALLS))
-        if wall.k >= 0:     # matte: ambient + Lambert, the light's on the side the camera sees
-            n = walls_render.normal_of(self.u, U_WALLS, wall.k)
-            diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
-            colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
-            self.vbuf[py, px] = ti.u64(EMPTY)
+            if wall.k >= 0:     # matte: ambient + Lambert, the light's on the side the camera sees
+                n = walls_render.normal_of(self.u, U_WALLS, wall.k)
+                diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
+                colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
+                self.vbuf[py, px] = ti.u64(EMPTY)
+                on_wall = True
+        if on_wall:
+            pass
         elif not covered:
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
                                  (py + 0.5) * (1.0 / (self.height * s)))
         else:
-            if mode == GOURAUD:
+            if ti.static(mode == GOURAUD):
                 colour = mu[0] * self.vcol[i] + mu[1] * self.vcol[j] + mu[2] * self.vcol[k]
             else:
                 n = mu[0] * self.normal[i] + mu[1] * self.normal[j] + mu[2] * self.normal[k]
-                if mode == FLAT:   # the face normal: the same for every pixel of the triangle
+                if ti.static(mode == FLAT):   # the face normal: the same for every pixel of the triangle
                     n = (self.pos[j] - self.pos[i]).cross(self.pos[k] - self.pos[i])
                 colour = lit(vec3_at(self.u, U_ALBEDO), unit(n), vec3_at(self.u, U_LIGHT),
                              vec3_at(self.u, U_HALF))
-            if wire:
+            if ti.static(wire):
                 # Distance (in output pixels) to the nearest edge: |edge function| / edge length.
                 d = ti.min(ti.abs(e[0]) / (c - b).norm(), ti.abs(e[1]) / (a - c).norm(),
                            ti.abs(e[2]) / (b - a).norm()) * (1.0 / s)
@@ -296,19 +298,22 @@ class _Buffers:
         return colour
 
     @ti.kernel
-    def shade(self, out: ti.types.ndarray(dtype=ti.u8, ndim=1), mode: ti.i32, wire: ti.i32):
-        """`out`: the (H, W, 3) image, flattened (1-D indexing is much cheaper in Taichi)."""
+    def shade(self, out: ti.types.ndarray(dtype=ti.u8, ndim=1), lut: ti.types.ndarray(dtype=ti.i32, ndim=1),
+              mode: ti.template(), wire: ti.template(), walls: ti.template()):
+        """`out`: the (H, W, 3) image, flattened (1-D indexing is much cheaper in Taichi); `lut`: linear
+        light to sRGB bytes (an argument, not a field: no upload kernel to compile)."""
         s = ti.static(self.ssaa)
-        # Rows in parallel, the pixels of a row in order.
-        for y in range(self.height):
-            for x in range(self.width):
-                c = ti.math.vec3(0.0)
-                for sy, sx in ti.ndrange(s, s):
-                    c += self.sample(x * s + sx, y * s + sy, mode, wire)
-                # Box filter in linear light, then gamma through the table.
-                q = ti.math.clamp(c * (1.0 / (s * s)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
-                for ch in ti.static(range(3)):
-                    out[(y * self.width + x) * 3 + ch] = ti.u8(self.lut[ti.i32(q[ch])])
+        # One flat loop over the pixels: Taichi's CPU backend splits a long range over its threads,
+        # but runs a range of a few hundred rows on one thread.
+        for pixel in range(self.height * self.width):
+            y, x = pixel // self.width, pixel % self.width
+            c = ti.math.vec3(0.0)
+            for sy, sx in ti.ndrange(s, s):
+                c += self.sample(x * s + sx, y * s + sy, mode, wire, walls)
+            # Box filter in linear light, then gamma through the table.
+            q = ti.math.clamp(c * (1.0 / (s * s)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
+            for ch in ti.static(range(3)):
+                out[pixel * 3 + ch] = ti.u8(lut[ti.i32(q[ch])])
 
     def destroy(self):
         self.tree.destroy()
@@ -318,6 +323,7 @@ _BUFFERS = Pool(_Buffers)  # (width, height, ssaa, max_vertices, max_triangles) 
 
 
 _LINE_LINEAR = _to_linear(LINE)
+_LUT = _gamma_lut()
 
 
 # --------------------------------------------------------------------------------------------
@@ -399,10 +405,10 @@ class Renderer:
         b = self._buf
         if len(v) == 0:
             v = np.zeros((1, 3), np.float32)
-        b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, int(mode == GOURAUD))
+        b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, mode == GOURAUD)
         b.cover(len(f))
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        b.shade(image.reshape(-1), mode, int(bool(wireframe)))     # writes straight into the numpy array
+        b.shade(image.reshape(-1), _LUT, mode, bool(wireframe), bool(walls))     # writes straight into the numpy array
         self._last = "raster"
         return image
 

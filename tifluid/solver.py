@@ -49,6 +49,19 @@ def repel_all_pairs(pos: ti.template(), disp: ti.template(), kg2: ti.f64, eps2: 
 
 
 @ti.kernel
+def upload(pos: ti.template(), offsets: ti.template(), neighbours: ti.template(), inv_ke: ti.template(),
+           x: ti.types.ndarray(), o: ti.types.ndarray(), nb: ti.types.ndarray(), k: ti.types.ndarray()):
+    # One kernel for what four `from_numpy` calls did: each of those compiles a kernel of its own
+    # per field, in every process. The arrays come in the fields' dtypes, so the copies are exact.
+    for i in range(x.shape[0]):
+        pos[i] = ti.Vector([x[i, 0], x[i, 1], x[i, 2]])
+    for i in range(o.shape[0]):
+        offsets[i] = o[i]
+    for i in range(nb.shape[0]):
+        neighbours[i], inv_ke[i] = nb[i], k[i]
+
+
+@ti.kernel
 def pull_along_edges(pos: ti.template(), disp: ti.template(), offsets: ti.template(),
                      neighbours: ti.template(), inv_ke: ti.template()):
     # The spring force d²/ke along the unit vector is Δ·|Δ|/ke, gathered per vertex.
@@ -182,10 +195,7 @@ class Simulation:
         ftype = DTYPES[dtype]
         self._f = _FIELDS.take(dtype, n, len(self.neighbours))
         self.pos, self.disp = self._f.pos, self._f.disp
-        self._f.offsets.from_numpy(self.offsets)
-        self._f.neighbours.from_numpy(self.neighbours)
         self._np_dtype = np.float32 if dtype == "f32" else np.float64
-        self._upload_stiffness(ke)
         self.set_vertices(vertices)
         # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
         self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
@@ -209,11 +219,14 @@ class Simulation:
     def set_vertices(self, vertices) -> None:
         """Replace the positions (a reset); this also clears a divergence."""
         self._check_open()
-        self.pos.from_numpy(np.asarray(vertices, dtype=self._np_dtype))
+        self._upload(vertices, self.ke)
         self._f.status[None] = 0
 
-    def _upload_stiffness(self, ke: float) -> None:
-        self._f.inv_ke.from_numpy((self._relative_stiffness / ke).astype(self._np_dtype))
+    def _upload(self, vertices, ke: float) -> None:
+        """Positions, CSR and per-entry 1/ke into the fields (all of them: one kernel, a few µs)."""
+        upload(self.pos, self._f.offsets, self._f.neighbours, self._f.inv_ke,
+               np.ascontiguousarray(vertices, dtype=self._np_dtype), self.offsets, self.neighbours,
+               (self._relative_stiffness / ke).astype(self._np_dtype))
 
     @property
     def kg2(self) -> float:
@@ -222,7 +235,7 @@ class Simulation:
     def set_constants(self, kg: float | None = None, ke: float | None = None, maxdisp: float | None = None) -> None:
         """Change the constants between steps (the interactive sliders). A new ke rescales every edge."""
         if ke is not None:
-            self._upload_stiffness(ke)
+            self._upload(self.vertices, ke)
             self.ke = float(ke)
         self.kg = self.kg if kg is None else float(kg)
         self.maxdisp = self.maxdisp if maxdisp is None else float(maxdisp)
