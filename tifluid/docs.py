@@ -30,7 +30,7 @@ PHYSICS = {
                    ("wobble-l3", 0.195),  # half a period: the pear turned over
                    ("squeeze", 0.185),  # a quarter period: the squeeze at its deepest
                    ("wobble-viscous", 0.37),  # as wobble, smaller
-                   ("collide", 0.10, "render.azimuth=90"),  # side on, just before they touch (the merge diverges yet)
+                   ("collide", 0.16, "render.azimuth=90"),  # side on, coalescing: the bridge between them widening
                    ("pinch", 0.015)],  # end bulbs, necks thinning (it diverges at 17 ms yet)
 }
 TILE = 200  # pixels, each side

@@ -12,6 +12,7 @@ from .topology import Topology
 
 SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
+SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
 LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target (a fresh remesh leaves up to ~1.8)
 
@@ -67,7 +68,8 @@ class Driver:
         self._parted &= {ids(p) for p in pairs}
         pairs = [p for p in pairs if ids(p) not in self._parted]
         if pairs:
-            change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge)
+            change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge,
+                                   seam=SEAM_EDGES if f.model == "liquid" else 0.0)
         elif splitting:
             thin = surgery.necks(x, top, f.split_radius * edge)
             before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
@@ -78,15 +80,35 @@ class Driver:
                 change = surgery.split(x, top, self.scene.droplets, pinching[0], target_edge=edge)
         if change is None:
             return self.remeshes()
-        x, topology, droplets, mapping, event = change
+        x_new, topology, droplets, mapping, event = change
         self._necks = {}
         if event["kind"] == "split":
             self._parted.add(frozenset(event["ids"]))
         if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
             self._split_from = self.state.step + SPLIT_AFTER_MERGE
+        source = x.copy()  # the old surface where the new one lies: a merge moved its two drops together
+        if event["kind"] == "merge":
+            for d, offset in zip(sorted(pairs[0]), event.pop("offsets")):
+                source[slice(*top.vertex_ranges[d])] += offset
         self.events.append({"step": self.state.step, "time": self.state.time} | event)
-        self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
+        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x_new, mapping, source))
+        if event["kind"] == "split" and f.model == "liquid":
+            self.integrator.load(self.state)  # the pieces share the momentum as their φ does
         return True
+
+    def _carried(self, x_new, mapping, source=None):
+        """The state on a new mesh: a liquid's φ and q at each new vertex's closest point on the old
+        surface (`source`, the old positions by default), interpolated, so that a smooth potential
+        stays smooth; anything else from the nearest old vertex (`mapping`)."""
+        state = self.state.remapped(x_new, mapping)
+        if self.preset.forces.model != "liquid":
+            return state
+        from .flow_upkeep import transferred
+
+        source = self.state.x if source is None else source
+        state.phi = transferred(source, self.faces, self.state.phi, x_new)
+        state.extra = {k: transferred(source, self.faces, a, x_new) for k, a in self.state.extra.items()}
+        return state
 
     def smooth(self) -> None:
         """`[forces] smoothing` (liquid): a tangential smoothing step, φ carried with the vertices."""
@@ -119,7 +141,9 @@ class Driver:
             if len(loops) > 1:  # a bridge between two walls: upkeep.remesh handles one rim
                 parts.append(d)
                 continue
-            edge = float(meshes.edge_lengths(v, f).mean())
+            # a liquid keeps its starting resolution: remeshing to the current mean, a little longer
+            # after each remesh, coarsened a wobbling drop by a third within a dozen remeshes
+            edge = self._edge0 if self.preset.forces.model == "liquid" else float(meshes.edge_lengths(v, f).mean())
             if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices
                 line = np.linalg.norm(v[loops[0]] - v[np.roll(loops[0], -1)], axis=1).sum()
                 edge = min(edge, line / meshes.MIN_LINE_VERTICES)
@@ -132,7 +156,7 @@ class Driver:
         x, topology, droplets, mapping = _assembled(x, top, self.scene.droplets, parts)
         self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
                             "vertices": topology.n_vertices})
-        self.set_scene(self.scene.with_topology(topology, droplets), self.state.remapped(x, mapping))
+        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x, mapping))
         return True
 
     def refines(self) -> bool:

@@ -161,8 +161,23 @@ def _closest(old_points, old_index, new_points) -> np.ndarray:
     return np.asarray(old_index)[cKDTree(old_points).query(new_points)[1]]
 
 
+def rounded_seam(v, f, va, vb, band: float, iterations: int = 10) -> np.ndarray:
+    """v with the union's seam (the vertices within `band` of both old surfaces va and vb) relaxed
+    by `iterations` umbrella steps of one half: the cusp where two drops meet becomes a neck a few
+    edges wide. A liquid cannot start from the cusp: its curvature there, tens of times the drops',
+    fires the ring of seam vertices off within a step."""
+    v = np.array(v, np.float64)
+    seam = np.maximum(cKDTree(va).query(v)[0], cKDTree(vb).query(v)[0]) < band
+    e = meshes.edges(f)
+    adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (len(v),) * 2).tocsr()
+    inv_degree = 1 / np.asarray(adj.sum(1)).ravel()
+    for _ in range(iterations):
+        v[seam] += 0.5 * ((adj @ v) * inv_degree[:, None] - v)[seam]
+    return v
+
+
 def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
-          overlap: float | None = None, iterations: int = 10):
+          overlap: float | None = None, iterations: int = 10, seam: float = 0.0):
     """Droplets a and b (indices) become one closed mesh; returns
     (x_new, topology_new, droplets_new, mapping, event).
 
@@ -172,7 +187,8 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
     0.03, -0.33% at 0.075, -0.66% at 0.15). The union (manifold3d) must be one genus-0 solid,
     else TopologyError (two contacts make a handle). It is remeshed to about `target_edge`. The merged droplet takes
     a's place in the order, the lower id, the summed target volume and the volume-weighted mean
-    velocity."""
+    velocity. `seam` > 0 rounds the seam over that many target edges (`rounded_seam`; the liquid).
+    The event's `offsets` are the two drops' moves (a's, then b's)."""
     x = np.asarray(x, np.float64)
     a, b = sorted((int(a), int(b)))
     da, db = droplets[a], droplets[b]
@@ -188,6 +204,8 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
                             f"more than one place: genus {union.genus()}); the run stops here")
     vu, fu = from_manifold(union)
     vn, fn = remeshed(vu, fu, target_edge, iterations)
+    if seam > 0:
+        vn = rounded_seam(vn, fn, va, vb, seam * target_edge)
     total = da.volume + db.volume
     velocity = tuple(float(c) for c in (np.asarray(da.velocity) * da.volume + np.asarray(db.velocity) * db.volume) / total)
     merged = replace(da, id=min(da.id, db.id), volume=total, velocity=velocity)
@@ -199,7 +217,8 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
              "volumes": [da.volume, db.volume], "volume": total,
              "mesh_volumes": [meshes.signed_volume(va, fa), meshes.signed_volume(vb, fb)],
              "union_volume": float(union.volume()), "mesh_volume": meshes.signed_volume(vn, fn),
-             "moved": moved, "vertices": len(vn)}
+             "moved": moved, "vertices": len(vn),
+             "offsets": [(va - topology.droplet_mesh(a, x)[0])[0].tolist(), (vb - topology.droplet_mesh(b, x)[0])[0].tolist()]}
     return x_new, top, drops, maps, event
 
 

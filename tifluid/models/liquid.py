@@ -39,6 +39,7 @@ from ..errors import BadInput
 from ..state import State
 
 PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
+MAX_MOVE = 0.25  # dt = "auto": no vertex moves more than this fraction of the shortest edge in a step
 ENERGY_GROWTH = 0.05  # the total energy may grow by this fraction over the run's first step, no more
 DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
 
@@ -211,6 +212,7 @@ class Liquid:
         self._offsets, self._vertex_faces = np.ascontiguousarray(offsets), np.ascontiguousarray(vf)
         self._faces = np.ascontiguousarray(self.topology.faces)
         self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
+        self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
         self.dt = self._given_dt or self.capillary_dt() * self.cfl
         self._cache = None
         self._droplet = self.topology.droplet
@@ -218,6 +220,13 @@ class Liquid:
         n = self.topology.n_vertices
         adj = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
         self._neighbour_mean = sp.diags(1 / np.asarray(adj.sum(1)).ravel()) @ adj
+
+    def load(self, state) -> None:
+        """Go on from another state on this topology (a poke, a reset, a checkpoint, a split's
+        pieces): each droplet's momentum is then the one its φ carries."""
+        self.rebuild(self.scene, state)
+        self.velocities = self.translation(state.x, state.phi)
+        self.energy0 = None  # a poke gives energy: the check starts again
 
     def capillary_dt(self) -> float:
         """√(ρΔx³/(2πγ)) with Δx the mean icosphere edge for each droplet's vertex count and volume
@@ -236,6 +245,18 @@ class Liquid:
         if self._cache is None or self._cache[0] != key:
             self._cache = (key, self.dtn(x, phi))
         return self._cache[1]
+
+    def flow(self, x, phi):
+        """(q, u) at the vertices, each droplet's translation exact: φ = U·x + φ' with U its
+        `translation`, q = U·n + DtN(φ') and u = U + ∇_s φ' + DtN(φ') n. A rigid translation then
+        moves every vertex at U on any mesh (through the BEM and the vertex-averaged gradients a
+        162-vertex drop's centre drifted 3.5% off its momentum)."""
+        gv = surface.gradients(x, self.topology)[1]
+        U = self.translation(x, phi, gv)[self._droplet]
+        rest = phi - np.einsum("ij,ij->i", x, U)
+        q_rest = self._solve(x, rest)
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        return q_rest + np.einsum("ij,ij->i", n, U), self.velocity(x, rest, q_rest) + U
 
     def velocity(self, x, phi, q) -> np.ndarray:
         u = np.empty_like(x)
@@ -274,17 +295,27 @@ class Liquid:
             q_r[v0:v1] -= n[v0:v1] @ coef[1:]
         return phi_r, q_r
 
+    def step_dt(self, x, u) -> float:
+        """This step's dt: the capillary limit, shortened (dt = "auto") so that no vertex moves more
+        than MAX_MOVE of the shortest edge: a fresh merge's neck opens at metres per second."""
+        if self._given_dt is not None:
+            return self.dt
+        speed = float(np.sqrt(np.einsum("ij,ij->i", u, u).max()))
+        shortest = float(np.sqrt(((x[self.topology.edges[:, 0]] - x[self.topology.edges[:, 1]]) ** 2).sum(1).min()))
+        return min(self.dt, MAX_MOVE * shortest / speed) if speed > 0 else self.dt
+
     def step(self, state: State) -> None:
         x, phi = state.x, state.phi
-        q = self._solve(x, phi)
-        u = self.velocity(x, phi, q)
-        x_new = self.project_volume(x + self.dt * u)
+        q, u = self.flow(x, phi)
+        dt = self.step_dt(x, u)
+        x_new = self.project_volume(x + dt * u)
         rate = 0.5 * np.einsum("ij,ij->i", u, u) - self.pressure(x_new, phi, q) / self.rho
         mass = surface.lumped_mass(x_new, self._faces)
         rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
-        phi_new = phi + self.dt * rate
+        phi_new = phi + dt * rate
         if self.filter > 0:
             phi_new = (1 - self.filter) * phi_new + self.filter * (self._neighbour_mean @ phi_new)
+        phi_new = self.with_momentum(x_new, phi_new)
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
             from ..errors import Diverged
             raise Diverged("liquid: non-finite positions or potential", state.step)
@@ -292,13 +323,38 @@ class Liquid:
         state.x, state.phi = x_new, phi_new
         state.extra["q"] = q
         state.step += 1
-        state.time += self.dt
+        state.time += dt
+
+    def kinetic_energy(self, phi, q, mass) -> float:
+        """½ρ∮(φ − φ̄)q dA over every droplet, φ̄ its area-weighted mean: a constant in φ moves nothing,
+        but the discrete ∮q dA is not exactly 0, and φ's constant (a drop's start, a merge's two
+        halves) would otherwise leak into the energy."""
+        mean = (self._per_droplet(mass * phi) / self._per_droplet(mass))[self._droplet]
+        return 0.5 * self.rho * float((mass * (phi - mean) * q).sum())
+
+    def translation(self, x, phi, gv=None) -> np.ndarray:
+        """(droplets, 3): each droplet's translation velocity ∮φn dA / V (its momentum over its mass)."""
+        gv = surface.gradients(x, self.topology)[1] if gv is None else gv
+        out = []
+        for v0, v1 in self.topology.vertex_ranges:
+            volume = np.einsum("ij,ij->", x[v0:v1], gv[v0:v1]) / 3    # Euler: Σ x_i·∇V_i = 3V
+            out.append(phi[v0:v1] @ gv[v0:v1] / volume)
+        return np.array(out)
+
+    def with_momentum(self, x, phi) -> np.ndarray:
+        """φ + δU·x per droplet, δU bringing its translation back to its droplet's `velocity`:
+        momentum is kept exactly (Σ_i x_i ⊗ ∇V_i = V·I for the discrete volume, so the l = 1 part
+        moves nothing else). Nothing acts between droplets, and a merge or split sets each
+        droplet's velocity from the momenta it joins or shares, so each momentum is a constant
+        that the discrete flow, the filter and the remeshes' transfers drift from."""
+        drift = self.translation(x, phi) - self.velocities
+        return phi - np.einsum("ij,ij->i", x, drift[self._droplet])
 
     def _check_energy(self, x, phi, q, mass, step) -> None:
         """Potential flow keeps its total energy (viscosity only takes it away; a merge turns
         surface energy into motion): one that has grown by ENERGY_GROWTH over the first step's is
         an instability, a Diverged, not a run that goes on."""
-        kinetic = 0.5 * self.rho * float((mass * phi * q).sum())
+        kinetic = self.kinetic_energy(phi, q, mass)
         energy = kinetic + self.gamma * float(surface.areas_volumes(x, self.topology)[0].sum())
         if self.energy0 is None:
             self.energy0 = energy
@@ -336,21 +392,23 @@ class Liquid:
 
     def metrics(self, state: State) -> dict:
         x, phi = state.x, state.phi
-        q = self._solve(x, phi)
+        q = self.flow(x, phi)[0]
         mass = surface.lumped_mass(x, self._faces)
         area, vol = surface.areas_volumes(x, self.topology)
-        kinetic = 0.5 * self.rho * float((mass * phi * q).sum())
+        kinetic = self.kinetic_energy(phi, q, mass)
         surface_energy = self.gamma * float(area.sum())
         _, gv = surface.gradients(x, self.topology)
         momentum = (phi[:, None] * gv).sum(0)                  # ∮φ n dA / ρ, all droplets
         com_velocity = momentum / vol.sum()
+        centres = [centroid(*self.topology.droplet_mesh(d, x)) for d in range(self.topology.n_droplets)]
         f0, f1 = self.topology.face_ranges[0]
         v0, v1 = self.topology.vertex_ranges[0]
         modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0)
         return dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
                     energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
                     com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
-                    com_velocity_z=com_velocity[2], mode_l2=modes[2], mode_l3=modes[3],
+                    com_velocity_z=com_velocity[2], **{f"centre_{a}": [c[k] for c in centres] for k, a in enumerate("xyz")},
+                    mode_l2=modes[2], mode_l3=modes[3],
                     gmres_iterations=self.dtn.iterations)
 
     def close(self) -> None:
