@@ -74,7 +74,18 @@ def test_growth_rate_against_rayleigh_coarse():
     """12 vertices around, t ≤ 2.5 (the bench: 16 around, t ≤ 4.5, within 3%). Prototyping found
     +1.3% at 12 around; here the 12-gon holds πR² (the radius is the equal-area one), -2.4%."""
     t, b, _ = rp.amplitude_history(rp.FASTEST, 2.5, around=12)
+    assert t[-1] >= 2.5 - 1e-9                 # ran to the end (a breakdown stops the history early)
     sigma, b0 = rp.fit_growth(t, b)
     exact = np.sqrt(rp.rayleigh_sigma_squared(rp.FASTEST))
     assert abs(sigma / exact - 1) < 0.04, (sigma, exact)
     assert abs(b0 / b[0] - 1) < 0.02 and b[-1] > 1.3 * b[0]   # started from rest, and grew
+
+
+def test_short_wave_oscillates_at_rayleigh_frequency_coarse():
+    """kR = 1.2 is stable: released from rest the ripple swings through zero instead of growing,
+    at Rayleigh's ω = √(−σ²) (12 around, 8λ, t ≤ 4: measured −0.8%; the bench: 16 around)."""
+    t, b, _ = rp.amplitude_history(1.2, 4.0, around=12, wavelengths=8, filter=0.005)
+    assert t[-1] >= 4.0 - 1e-9
+    assert b.min() < -0.2 * b[0]               # it turned over: an oscillation, not a growth
+    omega = rp.fit_oscillation(t, b)[0]
+    assert abs(omega / np.sqrt(-rp.rayleigh_sigma_squared(1.2)) - 1) < 0.10

@@ -81,7 +81,7 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
     history, t0, steps = [], time.perf_counter(), 0
     error = None
     try:
-        while driver.state.step < driver.limit:
+        while not driver.finished:
             driver.advance(1)
             steps += 1
             x, top = driver.state.x, driver.scene.topology

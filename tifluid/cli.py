@@ -104,7 +104,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frames", type=_positive, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
 
     p = sub.add_parser("bench", help="measure simulation, Barnes-Hut, threads, raster and end-to-end speed")
-    p.add_argument("--quick", action="store_true", help="small sizes only (under a minute)")
+    p.add_argument("--quick", action="store_true", help="small sizes only (about 5 minutes on 2 cores, 4 of them Surface Evolver racing, capped at 120 s a run)")
     p.add_argument("--json", type=Path, help="also write every figure to this JSON file")
     p.add_argument("--out", type=Path, help="write bench.json into this folder")
     p.add_argument("--markdown", action="store_true", help="print the README's speed table as Markdown")

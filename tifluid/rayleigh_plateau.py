@@ -78,6 +78,7 @@ def amplitude_history(kR: float, t_end: float, around: int = 16, wavelengths: fl
     wreck the retracting end bulbs (t ≈ 3.3 at 16 around) and the run blows up."""
     import time
 
+    from .errors import Diverged
     from .flow_upkeep import smoothed
 
     model, state = capsule_liquid(kR, around, wavelengths, amplitude, **liquid)
@@ -85,7 +86,10 @@ def amplitude_history(kR: float, t_end: float, around: int = 16, wavelengths: fl
     t, b = [0.0], [profile_amplitude(state.x, kR, fit_wavelengths)[1]]
     start = time.perf_counter()
     while state.time < t_end - 1e-9:
-        model.step(state)
+        try:
+            model.step(state)
+        except Diverged:  # the history up to the breakdown is the measurement (t[-1] says when)
+            break
         if smoothing:
             state.x, state.phi = smoothed(state.x, faces, state.phi, smoothing)
         t.append(state.time)

@@ -224,6 +224,9 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
 
 # --- necks and splitting ----------------------------------------------------------------------
 
+MIN_PIECE = 0.005  # a split's smaller piece holds at least this fraction of the volume
+
+
 @dataclass(frozen=True)
 class Neck:
     droplet: int        # index in the Topology
@@ -283,7 +286,8 @@ def _frame(normal) -> np.ndarray:
 
 
 def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, iterations: int = 10):
-    """The droplet cut in two at `neck`; returns (x_new, topology_new, droplets_new, mapping, event).
+    """The droplet cut in two at `neck`; returns (x_new, topology_new, droplets_new, mapping, event),
+    or None when the cut would only shave off a sliver (under MIN_PIECE of the volume).
 
     The cut is a slab target_edge/50 thick whose outline is the neck's own cross-section (the
     manifold3d slice through the neck plane, the piece around the neck point, grown a little), so
@@ -305,6 +309,8 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
     pieces = (local - cutter).decompose()
     if len(pieces) != 2 or any(p.genus() != 0 for p in pieces):
         raise TopologyError(f"droplet {drop.id}: cutting the neck gave {len(pieces)} pieces, not two drops")
+    if min(p.volume() for p in pieces) < MIN_PIECE * sum(p.volume() for p in pieces):
+        return None  # a sliver (a fin or ripple crossing the plane sideways), not a neck between two drops
     cut = [from_manifold(p) for p in pieces]
     # each old vertex belongs to the piece that kept it (the cut keeps every vertex outside the slab)
     owner = np.argmin([cKDTree(pv).query((v - origin) @ rot.T)[0] for pv, _ in cut], axis=0)

@@ -214,6 +214,7 @@ class Liquid:
         self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
         self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
         self.dt = self._given_dt or self.capillary_dt() * self.cfl
+        self._short0 = None  # the short edges dt was set for (step_dt)
         self._cache = None
         self._droplet = self.topology.droplet
         e = self.topology.edges
@@ -296,13 +297,19 @@ class Liquid:
         return phi_r, q_r
 
     def step_dt(self, x, u) -> float:
-        """This step's dt: the capillary limit, shortened (dt = "auto") so that no vertex moves more
-        than MAX_MOVE of the shortest edge: a fresh merge's neck opens at metres per second."""
+        """This step's dt (dt = "auto"): the capillary limit, which goes as h^(3/2), following the
+        short edges (their 2nd percentile) as they shrink since the last rebuild (vertices crowd
+        into a retracting end bulb), and short enough that no vertex moves more than MAX_MOVE of
+        the shortest edge (a fresh merge's neck opens at metres per second)."""
         if self._given_dt is not None:
             return self.dt
+        lengths = np.linalg.norm(x[self.topology.edges[:, 0]] - x[self.topology.edges[:, 1]], axis=1)
+        short = float(np.percentile(lengths, 2))
+        if self._short0 is None:
+            self._short0 = short
+        dt = self.dt * min(1.0, short / self._short0) ** 1.5
         speed = float(np.sqrt(np.einsum("ij,ij->i", u, u).max()))
-        shortest = float(np.sqrt(((x[self.topology.edges[:, 0]] - x[self.topology.edges[:, 1]]) ** 2).sum(1).min()))
-        return min(self.dt, MAX_MOVE * shortest / speed) if speed > 0 else self.dt
+        return min(dt, MAX_MOVE * float(lengths.min()) / speed) if speed > 0 else dt
 
     def step(self, state: State) -> None:
         x, phi = state.x, state.phi
