@@ -27,6 +27,10 @@ def test_the_drops_merge_once_and_the_volume_is_kept(collided):
     assert len(merges) == 1 and merges[0]["ids"] == [0, 1]
     radius = preset.mesh.radius
     total = 2 * 4 / 3 * np.pi * radius**3
+    assert merges[0]["volume"] == pytest.approx(total, rel=1e-12)          # the target: both drops
+    # the union as remeshed and its seam rounded (about -1.3%: smoothing shrinks; the constraint
+    # restores it at the next step, so every row after the merge has the whole volume)
+    assert abs(merges[0]["mesh_volume"] / total - 1) < 0.02
     after = [r for r in rows if r["step"] > merges[0]["step"]]
     assert after and all(r["droplet_count"] == 1 for r in after)
     assert max(abs(r["volume"] / total - 1) for r in after) < 0.01

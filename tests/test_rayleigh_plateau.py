@@ -88,4 +88,4 @@ def test_short_wave_oscillates_at_rayleigh_frequency_coarse():
     assert t[-1] >= 4.0 - 1e-9
     assert b.min() < -0.2 * b[0]               # it turned over: an oscillation, not a growth
     omega = rp.fit_oscillation(t, b)[0]
-    assert abs(omega / np.sqrt(-rp.rayleigh_sigma_squared(1.2)) - 1) < 0.10
+    assert abs(omega / np.sqrt(-rp.rayleigh_sigma_squared(1.2)) - 1) < 0.03   # the bench's target: 10%

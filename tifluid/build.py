@@ -273,7 +273,8 @@ def integrator(preset: Preset, scene_: Scene, state: State):
     fl, spec = preset.fluid, preset.droplet_specs()[0]
     liquid = Liquid(scene_, dtype=_ti.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
                     viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter)
-    if state.phi is not None:  # a saved state: it is its own start
+    if state.phi is not None:  # a saved state: it is its own start, momentum included
+        liquid.load(state)
         return liquid, state
     if spec.kind == "capsule":  # a thread is no rest shape: it starts as built, its perturbation included
         return liquid, liquid.initial_state(state.x, relax=False)

@@ -276,9 +276,9 @@ def console() -> None:
     Taichi's and LLVM's destructors: ~60 ms) has nothing left to do. Taichi shuts down first, as
     at a normal exit, so its kernel cache is written back."""
     code = main()
-    from . import _ti
-
-    _ti.shut_down()
+    started = sys.modules.get("tifluid._ti")  # `tifluid presets` never loads Taichi: nothing to shut down
+    if started:
+        started.shut_down()
     for stream in (sys.stdout, sys.stderr):
         try:
             stream.flush()

@@ -3,6 +3,8 @@
 topology when droplets touch (merge) or a liquid neck thins (split). It writes nothing."""
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from . import build, meshes, metrics
@@ -76,8 +78,10 @@ class Driver:
             # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
             pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)
                         and 0 < surgery.section_radius(x, top, n) < 2 * f.split_radius * edge]
-            if pinching:
-                change = surgery.split(x, top, self.scene.droplets, pinching[0], target_edge=edge)
+            for neck in pinching:  # the first that cuts two drops (not a sliver off a ripple)
+                change = surgery.split(x, top, self.scene.droplets, neck, target_edge=edge)
+                if change is not None:
+                    break
         if change is None:
             return self.remeshes()
         x_new, topology, droplets, mapping, event = change
@@ -86,27 +90,32 @@ class Driver:
             self._parted.add(frozenset(event["ids"]))
         if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
             self._split_from = self.state.step + SPLIT_AFTER_MERGE
-        source = x.copy()  # the old surface where the new one lies: a merge moved its two drops together
-        if event["kind"] == "merge":
+        source, phi = x.copy(), self.state.phi  # the old surface where the new one lies, and its φ
+        if event["kind"] == "merge":  # the two drops were moved together
             for d, offset in zip(sorted(pairs[0]), event.pop("offsets")):
                 source[slice(*top.vertex_ranges[d])] += offset
+            if phi is not None:
+                phi = surgery.matched_potential(source, top, phi, *sorted(pairs[0]), edge)
         self.events.append({"step": self.state.step, "time": self.state.time} | event)
-        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x_new, mapping, source))
-        if event["kind"] == "split" and f.model == "liquid":
-            self.integrator.load(self.state)  # the pieces share the momentum as their φ does
+        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x_new, mapping, source, phi))
+        if event["kind"] == "split" and f.model == "liquid":  # the pieces share the momentum as their φ does
+            self.integrator.load(self.state)
+            moving = tuple(replace(d, velocity=tuple(float(c) for c in u))
+                           for d, u in zip(self.scene.droplets, self.integrator.velocities))
+            self.scene = self.scene.with_topology(self.scene.topology, moving)  # kept by a checkpoint
         return True
 
-    def _carried(self, x_new, mapping, source=None):
-        """The state on a new mesh: a liquid's φ and q at each new vertex's closest point on the old
-        surface (`source`, the old positions by default), interpolated, so that a smooth potential
-        stays smooth; anything else from the nearest old vertex (`mapping`)."""
+    def _carried(self, x_new, mapping, source=None, phi=None):
+        """The state on a new mesh: a liquid's φ (the state's, or `phi`) and q at each new vertex's
+        closest point on the old surface (`source`, the old positions by default), interpolated, so
+        that a smooth potential stays smooth; anything else from the nearest old vertex (`mapping`)."""
         state = self.state.remapped(x_new, mapping)
         if self.preset.forces.model != "liquid":
             return state
         from .flow_upkeep import transferred
 
         source = self.state.x if source is None else source
-        state.phi = transferred(source, self.faces, self.state.phi, x_new)
+        state.phi = transferred(source, self.faces, self.state.phi if phi is None else phi, x_new)
         state.extra = {k: transferred(source, self.faces, a, x_new) for k, a in self.state.extra.items()}
         return state
 
@@ -121,7 +130,7 @@ class Driver:
 
     def remeshes(self) -> bool:
         """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
-        remeshed isotropically at its mean edge length (a large deformation, such as a merged pair
+        remeshed isotropically at its mean edge length (a liquid: at the scene's starting mean edge) (a large deformation, such as a merged pair
         rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
         if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
             return False

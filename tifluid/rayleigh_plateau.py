@@ -73,7 +73,8 @@ def capsule_liquid(kR: float, around: int = 16, wavelengths: float = 4.0, amplit
 
 def amplitude_history(kR: float, t_end: float, around: int = 16, wavelengths: float = 4.0,
                       amplitude: float = 0.02, fit_wavelengths: float = 1.0, smoothing: float = 0.1, **liquid):
-    """(t, b, seconds per step): the central profile amplitude b(t) of a capsule run to `t_end`,
+    """(t, b, seconds per step): the central profile amplitude b(t) of a capsule run to `t_end`
+    (or to the step before a breakdown, a Diverged: t[-1] says how far it got),
     with `smoothing` (flow_upkeep.smoothed) after each step: vertices that only follow the flow
     wreck the retracting end bulbs (t ≈ 3.3 at 16 around) and the run blows up."""
     import time

@@ -274,12 +274,10 @@ class _Buffers:
                 colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
                 self.vbuf[py, px] = ti.u64(EMPTY)
                 on_wall = True
-        if on_wall:
-            pass
-        elif not covered:
+        if not covered and not on_wall:
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
                                  (py + 0.5) * (1.0 / (self.height * s)))
-        else:
+        elif not on_wall:
             if ti.static(mode == GOURAUD):
                 colour = mu[0] * self.vcol[i] + mu[1] * self.vcol[j] + mu[2] * self.vcol[k]
             else:
@@ -385,7 +383,8 @@ class Renderer:
         if shading == "glass":
             return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress, walls,
                                       wall_size)
-        block = walls_render.wall_block(walls_render.wall_squares(walls, v, wall_size))
+        squares = walls_render.wall_squares(walls, v, wall_size)
+        block = walls_render.wall_block(squares)
         self._reserve(len(v), len(f))
 
         aspect = self.width / self.height
@@ -408,7 +407,7 @@ class Renderer:
         b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, mode == GOURAUD)
         b.cover(len(f))
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        b.shade(image.reshape(-1), _LUT, mode, bool(wireframe), bool(walls))     # writes straight into the numpy array
+        b.shade(image.reshape(-1), _LUT, mode, bool(wireframe), len(squares) > 0)     # writes straight into the numpy array
         self._last = "raster"
         return image
 

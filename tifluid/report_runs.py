@@ -85,7 +85,7 @@ def simulate(preset, keep=(), progress: bool = False, name: str = "") -> Run:
     keep, every = set(keep), 1
     bar = runner.progress_bar(progress, driver.limit, desc=name or None)
     try:
-        while driver.state.step < driver.limit and not driver.converged:
+        while not driver.finished:
             driver.advance(1)
             step = driver.state.step
             run.rows.append(_rows(driver))

@@ -219,6 +219,9 @@ class Simulation:
     def set_vertices(self, vertices) -> None:
         """Replace the positions (a reset); this also clears a divergence."""
         self._check_open()
+        vertices = np.asarray(vertices)
+        if vertices.shape != (self.pos.shape[0], 3):
+            raise BadInput(f"vertices: expected shape ({self.pos.shape[0]}, 3), got {vertices.shape}")
         self._upload(vertices, self.ke)
         self._f.status[None] = 0
 

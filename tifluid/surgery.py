@@ -176,6 +176,19 @@ def rounded_seam(v, f, va, vb, band: float, iterations: int = 10) -> np.ndarray:
     return v
 
 
+def matched_potential(x, topology: Topology, phi, a: int, b: int, band: float) -> np.ndarray:
+    """φ with droplet b's shifted by a constant so that it agrees with a's where they touch (the
+    vertices of each within `band` of the other). A constant in one droplet's φ moves nothing,
+    but each drop's φ is its own gauge: U·(x − c) about its centre, the two differ at the contact
+    by R·n·(U_a + U_b), which the merged drop would take as a jump across its seam."""
+    (a0, a1), (b0, b1) = topology.vertex_ranges[a], topology.vertex_ranges[b]
+    da, db = cKDTree(x[b0:b1]).query(x[a0:a1])[0], cKDTree(x[a0:a1]).query(x[b0:b1])[0]
+    near_a, near_b = da <= max(band, da.min()), db <= max(band, db.min())
+    out = np.array(phi, np.float64)
+    out[b0:b1] += out[a0:a1][near_a].mean() - out[b0:b1][near_b].mean()
+    return out
+
+
 def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
           overlap: float | None = None, iterations: int = 10, seam: float = 0.0):
     """Droplets a and b (indices) become one closed mesh; returns

@@ -3,6 +3,8 @@
     integrator = Model(scene, dtype=..., **its own parameters)   # built by tifluid.build
     integrator.step(state)        # advance `state` (tifluid.state.State) by one step, in place
     integrator.rebuild(scene, state)   # the scene's topology changed (remesh, merge, split)
+    integrator.load(state)        # optional: go on from another state on the same topology (a
+                                  # reset, a poke, a checkpoint); without it the driver rebuilds
     integrator.metrics(state)     # dict of the model's own metric columns (may be empty)
     integrator.converged          # statics: True once the convergence test passed
     integrator.close()            # free Taichi memory

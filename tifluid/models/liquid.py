@@ -5,9 +5,11 @@ Inside each droplet u = ∇φ with φ harmonic, so the surface values of φ fix 
 derivative q = ∂φ/∂n comes from the boundary-element Dirichlet-to-Neumann map (`tifluid.bem`), and
 the surface velocity is u = ∇_s φ + q n. One step (symplectic Euler, one BEM solve):
 
-    q = DtN_x(φ);  u = ∇_s φ + q n
+    φ = U·x + φ' per droplet (U = ∮φn dA / V, its translation);  q = U·n + DtN_x(φ');
+    u = U + ∇_s φ' + DtN_x(φ') n          (a rigid translation exact on any mesh)
     x ← x + dt u, then each droplet's volume is restored exactly by moving along ∇V (Newton)
     φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices)
+    φ ← φ + δU·x, bringing each droplet's momentum back to its own (`with_momentum`)
 
 κ_i = ∇A_i·∇V_i/|∇V_i|² (`surface.curvature`): far more even than the cotangent curvature, which
 drives fake flows. A uniform part of the pressure moves nothing, so each droplet's area-weighted
@@ -16,7 +18,8 @@ kg/m³, ν in m²/s, lengths in m, t in s.
 
 Time step: dt = cfl·√(ρΔx³/(2πγ)), the capillary-wave limit at the mesh's edge length Δx (stable
 at cfl 0.8, blown up at 1.0 in prototyping). Δx is the mean edge of an icosphere with the droplet's
-vertex count and volume, Δx = R·√(8π/(√3 N)), so the step is known from the scene alone.
+vertex count and volume, Δx = R·√(8π/(√3 N)), known from the scene alone; each step then shortens
+it where the mesh's short edges crowd or its vertices move fast (`step_dt`).
 
 Viscosity (an approximation): viscous potential flow with a normal-stress correction. The pressure
 gains p_visc = 2μ[2(−Δ_s φ) − 3Hq − H²(φ − φ̄)], H = κ/2 the mean curvature. On a sphere the mode
@@ -39,6 +42,7 @@ from ..errors import BadInput
 from ..state import State
 
 PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
+CROWDED = 0.85  # step_dt: the 2nd-percentile edge over the mean below which dt shortens
 MAX_MOVE = 0.25  # dt = "auto": no vertex moves more than this fraction of the shortest edge in a step
 ENERGY_GROWTH = 0.05  # the total energy may grow by this fraction over the run's first step, no more
 DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
@@ -214,7 +218,6 @@ class Liquid:
         self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
         self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
         self.dt = self._given_dt or self.capillary_dt() * self.cfl
-        self._short0 = None  # the short edges dt was set for (step_dt)
         self._cache = None
         self._droplet = self.topology.droplet
         e = self.topology.edges
@@ -257,6 +260,7 @@ class Liquid:
         rest = phi - np.einsum("ij,ij->i", x, U)
         q_rest = self._solve(x, rest)
         n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        self.q_rest = q_rest  # the DtN's own solution: GMRES starts from it after a rebuild
         return q_rest + np.einsum("ij,ij->i", n, U), self.velocity(x, rest, q_rest) + U
 
     def velocity(self, x, phi, q) -> np.ndarray:
@@ -297,17 +301,17 @@ class Liquid:
         return phi_r, q_r
 
     def step_dt(self, x, u) -> float:
-        """This step's dt (dt = "auto"): the capillary limit, which goes as h^(3/2), following the
-        short edges (their 2nd percentile) as they shrink since the last rebuild (vertices crowd
-        into a retracting end bulb), and short enough that no vertex moves more than MAX_MOVE of
-        the shortest edge (a fresh merge's neck opens at metres per second)."""
+        """This step's dt (dt = "auto"), from this state alone: the capillary limit, which goes as
+        h^(3/2), shortened once the short edges (their 2nd percentile) fall below CROWDED of the
+        mean (vertices crowding into a retracting end bulb; a fresh mesh has about 0.92, and a
+        wobble's small deformation leaves dt steady, as symplectic Euler wants), and short enough
+        that no vertex moves more than MAX_MOVE of the shortest edge (a fresh merge's neck opens
+        at metres per second)."""
         if self._given_dt is not None:
             return self.dt
         lengths = np.linalg.norm(x[self.topology.edges[:, 0]] - x[self.topology.edges[:, 1]], axis=1)
-        short = float(np.percentile(lengths, 2))
-        if self._short0 is None:
-            self._short0 = short
-        dt = self.dt * min(1.0, short / self._short0) ** 1.5
+        crowding = float(np.percentile(lengths, 2) / lengths.mean()) / CROWDED
+        dt = self.dt * min(1.0, crowding) ** 1.5
         speed = float(np.sqrt(np.einsum("ij,ij->i", u, u).max()))
         return min(dt, MAX_MOVE * float(lengths.min()) / speed) if speed > 0 else dt
 
@@ -328,7 +332,7 @@ class Liquid:
             raise Diverged("liquid: non-finite positions or potential", state.step)
         self._check_energy(x, phi, q, mass, state.step)
         state.x, state.phi = x_new, phi_new
-        state.extra["q"] = q
+        state.extra["q"] = self.q_rest  # DtN(φ'), the non-translating part: the warm start a rebuild takes
         state.step += 1
         state.time += dt
 
