@@ -36,3 +36,16 @@ def test_a_poke_sets_the_liquid_moving_and_the_saved_state_is_the_runs_start(tmp
     record = json.loads((out / "run.json").read_text())
     assert record["preset"]["run"]["start"].endswith(".npz")
     assert len(saved_phi) == record["mesh"]["vertices"]
+
+
+def test_reset_brings_a_poked_liquid_back_to_its_start(tmp_path):
+    v = Viewer(presets.load("squeeze", SMALL + ["fluid.squeeze_speed=0"]), tmp_path)
+    start = v.driver.state.x.copy()
+    v.poke()
+    for _ in range(3):
+        v.advance()
+    v.reset()
+    assert v.driver.state.step == 0 and np.array_equal(v.driver.state.x, start)
+    v.advance()  # and it steps on, at rest again
+    assert v.driver.integrator.metrics(v.driver.state)["kinetic_energy"] < 1e-20
+    v.close()

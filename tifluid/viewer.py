@@ -110,8 +110,14 @@ class Viewer:
     # --- what the keys and sliders do ---
 
     def reset(self) -> None:
-        """Back to the starting mesh at step 0 (this also clears a divergence)."""
-        self._load(self.start.copy(), step=0)
+        """Back to the start at step 0 (this also clears a divergence). A physical model's start
+        (φ, the topology before any merge, the droplets) is its preset's: the driver is built again
+        (its kernels are compiled already)."""
+        if self.sim is None:
+            self.driver.close()
+            self._build()
+        else:
+            self._load(self.start.copy(), step=0)
         self.poked, self.diverged = False, None
         self.metrics = self.measure()
 
