@@ -130,7 +130,7 @@ def raster_ms(triangles_subdiv: int = 3, size: int = 300) -> float:
 def viewer_fps(quick: bool) -> dict:
     """The interactive loop (one step + one 300x300 render a frame), without a window: {N: fps}."""
     from . import presets
-    from .viewer import fps_rows
+    from .view_fps import fps_rows
 
     rows = fps_rows(presets.load("paper"), frames=60 if quick else 200, max_seconds=3 if quick else 10)
     return {n: fps for _, n, fps in rows}

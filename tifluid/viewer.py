@@ -46,6 +46,7 @@ from .driver import Driver
 from .errors import BadInput, Diverged
 from .presets import Preset
 from .state import State
+from .view_script import KEYS, check_script_values, parse_script
 
 PANEL = 200  # px right of the image: ti.GUI draws its sliders in the window's top-right 200 px
 SLIDER_HEIGHT = 40  # px per ti.GUI slider
@@ -55,8 +56,6 @@ ORBIT_DEG_PER_PX = 0.4
 ZOOM_PER_NOTCH = 0.9
 NORMALISED_SLIDERS = {"sigma": (0.005, 0.15, 0.001), "mu": (0.01, 1.0, 0.01), "radius": (0.1, 3.0, 0.05)}
 RAW_SLIDERS = ("kg", "ke", "maxdisp")  # ranges follow the preset's values: see `slider_specs`
-KEYS = {"space": " ", "r": "r", "p": "p", "c": "c", "w": "w", "s": "s", "o": "o", "escape": "Escape"}
-COMMANDS = {"wait": 1, "key": 1, "drag": 2, "wheel": 1, "set": 2, "screenshot": 1, "state": 1, "quit": 0}  # arg counts
 
 
 # --------------------------------------------------------------------------------------------
@@ -433,6 +432,8 @@ def view(preset: Preset, out: Path = Path("out"), script: Path | None = None, fp
          max_frames: int | None = None) -> int:
     """`tifluid view`: the window (exit code 0 when closed), or with `fps` the headless fps table."""
     if fps:
+        from .view_fps import fps_table
+
         print(fps_table(preset, frames=max_frames or 200))
         return 0
     commands = parse_script(script) if script else None
@@ -440,7 +441,7 @@ def view(preset: Preset, out: Path = Path("out"), script: Path | None = None, fp
     viewer = Viewer(preset, out)
     try:
         if commands:
-            check_script_values(commands, viewer, script)
+            check_script_values(commands, slider_specs(viewer), script)
         window = Window(viewer, commands, max_frames)
         try:
             window.loop()
@@ -470,86 +471,3 @@ def check_display() -> None:
     if not display:
         raise BadInput(f"cannot open the X display {name!r}; {hint}")
     x11.XCloseDisplay(display)
-
-
-def parse_script(path: Path) -> list:
-    """[(line number, words)] of a script; BadInput names the file and line of a bad command."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise BadInput(f"{path}: cannot read the script ({exc})") from None
-    commands = []
-    for number, line in enumerate(text.splitlines(), 1):
-        where = f"{path}:{number}"
-        try:
-            words = shlex.split(line, comments=True)
-        except ValueError as exc:
-            raise BadInput(f"{where}: {exc}") from None
-        if not words:
-            continue
-        command, args = words[0], words[1:]
-        if command not in COMMANDS:
-            raise BadInput(f"{where}: unknown command {command!r}; expected one of {', '.join(COMMANDS)}")
-        if len(args) != COMMANDS[command]:
-            raise BadInput(f"{where}: {command} takes {COMMANDS[command]} argument(s), got {len(args)}")
-        if command == "wait" and not args[0].isdigit():
-            raise BadInput(f"{where}: wait: expected a number of frames, got {args[0]!r}")
-        if command == "key" and args[0].lower() not in KEYS:
-            raise BadInput(f"{where}: key: expected one of {', '.join(KEYS)}, got {args[0]!r}")
-        numbers = {"drag": args, "wheel": args, "set": args[1:]}.get(command, [])
-        for word in numbers:
-            try:
-                finite = math.isfinite(float(word))
-            except ValueError:
-                finite = False
-            if not finite:
-                raise BadInput(f"{where}: {command}: expected a finite number, got {word!r}")
-        commands.append((number, words))
-    return commands
-
-
-def check_script_values(commands: list, viewer: Viewer, path: Path) -> None:
-    """`set` names and values against the sliders the preset has."""
-    specs = slider_specs(viewer)
-    for number, words in commands:
-        if words[0] == "set":
-            name, value = words[1], float(words[2])
-            if name not in specs:
-                raise BadInput(f"{path}:{number}: set: expected one of {', '.join(specs)}, got {name!r}")
-            lo, hi, _ = specs[name]
-            if not lo <= value <= hi:
-                raise BadInput(f"{path}:{number}: set {name}: expected a number in [{lo:g}, {hi:g}], got {value:g}")
-
-
-def measure_fps(preset: Preset, frames: int = 200, max_seconds: float = 10.0) -> float:
-    """Frames per second of the viewer's loop without a window: one step and one render per
-    frame, metrics every 10th; stops early after `max_seconds`."""
-    viewer = Viewer(preset, Path("."))
-    try:
-        for _ in range(3):  # compile the kernels first
-            viewer.advance()
-        t0, n = time.perf_counter(), 0
-        while n < frames and (n == 0 or time.perf_counter() - t0 < max_seconds):
-            viewer.advance()
-            n += 1
-        return n / (time.perf_counter() - t0)
-    finally:
-        viewer.close()
-
-
-def fps_rows(preset: Preset, frames: int = 200, max_seconds: float = 10.0) -> list:
-    """(label, vertices, fps) for the preset and its settings on icospheres of 2562 and 10242 vertices."""
-    variants = [("preset " + preset.name, preset)]
-    for subdivisions in (4, 5):
-        p = copy.deepcopy(preset)
-        p.mesh.kind, p.mesh.subdivisions = "icosphere", subdivisions
-        variants.append((f"icosphere {subdivisions}", p))
-    return [(label, len(runner.build_mesh(p)[0]), measure_fps(p, frames, max_seconds)) for label, p in variants]
-
-
-def fps_table(preset: Preset, frames: int = 200) -> str:
-    r = preset.render
-    lines = [f"{'mesh':<24}{'vertices':>9}{'fps':>9}   ({r.width}x{r.height}, {preset.forces.repulsion} repulsion)"]
-    lines += [f"{label:<24}{n:>9}{fps:>9.1f}" for label, n, fps in fps_rows(preset, frames)]
-    return "\n".join(lines)
