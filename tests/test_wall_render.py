@@ -162,16 +162,22 @@ def test_the_drop_hides_the_wall_only_where_it_is_in_front(height):
     assert shows_wall[~drop].sum() > 300
 
 
-def test_ior_one_leaves_the_wall_as_it_is(r):
-    """An invisible drop: the wall (and the backdrop beyond) through it equal the wall alone. The
-    sphere's box projects like no drop at all: the same square, centred under it. Its base lies on the
-    wall: rays inside meet the base and the wall at once, and must see the wall."""
+def _glass_drop_on_the_floor(r, ior):
+    """(v, f, camera, the floor alone, a glass drop of `ior` on it, the drop's triangle ids): a unit
+    sphere cut flat at the floor, seen from above and aside."""
     v, f = sphere((0.0, 0.0, 0.8))
     v[:, 2] = np.maximum(v[:, 2], 0.0)
     cam = Camera(target=(0, 0, 0.6), azimuth=30, elevation=30, distance=4.5)
     plain = r.render(*EMPTY, cam, shading="glass", walls=FLOOR)
-    image = r.render(v, f, cam, shading="glass", ior=1.0, walls=FLOOR)
-    ids = r.triangle_ids()
+    image = r.render(v, f, cam, shading="glass", ior=ior, walls=FLOOR)
+    return v, f, cam, plain, image, r.triangle_ids()
+
+
+def test_ior_one_leaves_the_wall_as_it_is(r):
+    """An invisible drop: the wall (and the backdrop beyond) through it equal the wall alone. The
+    sphere's box projects like no drop at all: the same square, centred under it. Its base lies on the
+    wall: rays inside meet the base and the wall at once, and must see the wall."""
+    _, _, cam, plain, image, ids = _glass_drop_on_the_floor(r, ior=1.0)
     p = plain.astype(int)
     # Pixels whose 3x3 neighbourhood is one colour (not on a cell edge) and not on the silhouette.
     pad_p = np.pad(p, ((1, 1), (1, 1), (0, 0)), mode="edge")
@@ -189,12 +195,7 @@ def test_ior_one_leaves_the_wall_as_it_is(r):
 
 
 def test_ior_1_33_refracts_the_wall_without_adding_light(r):
-    v, f = sphere((0.0, 0.0, 0.8))
-    v[:, 2] = np.maximum(v[:, 2], 0.0)
-    cam = Camera(target=(0, 0, 0.6), azimuth=30, elevation=30, distance=4.5)
-    plain = r.render(*EMPTY, cam, shading="glass", walls=FLOOR)
-    image = r.render(v, f, cam, shading="glass", ior=1.33, walls=FLOOR)
-    ids = r.triangle_ids()
+    v, f, cam, plain, image, ids = _glass_drop_on_the_floor(r, ior=1.33)
     under = ids >= 0
     assert (np.abs(image.astype(int) - plain).max(axis=2)[under] > 10).sum() > 0.3 * under.sum()   # refracted
     assert np.all(image.max(axis=(0, 1)) <= plain.max(axis=(0, 1)))           # no light from nowhere

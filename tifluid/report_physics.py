@@ -201,12 +201,8 @@ def energy_plot(run, preset, name: str) -> np.ndarray:
     ax.plot(t, [r["kinetic_energy"] for r in rows], label="kinetic", linewidth=1.6)
     ax.plot(t, [r["surface_energy"] - rest for r in rows], label="surface − γ·4πR²", linewidth=1.6)
     ax.plot(t, [r["energy_total"] - rest for r in rows], label="total − γ·4πR²", linewidth=1.6, color="k")
-    ax.set_xlabel("time (s)")
     ax.set_ylabel("energy (J)")
-    ax.set_title(f"{name}: energies")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize=8)
-    return _image(fig, canvas)
+    return _over_time(fig, canvas, ax, f"{name}: energies")
 
 
 def mode_plot(run, found: dict, name: str) -> np.ndarray:
@@ -222,8 +218,13 @@ def mode_plot(run, found: dict, name: str) -> np.ndarray:
         ax.axvline(t0 + k * period, color="0.45", linestyle="--", linewidth=1,
                    label=f"Rayleigh T_{found['l']} = {period:.3g} s" if k == 1 else None)
     ax.axhline(0, color="0.7", linewidth=0.8)
+    return _over_time(fig, canvas, ax, f"{name}: mode amplitudes")
+
+
+def _over_time(fig, canvas, ax, title: str) -> np.ndarray:
+    """A plot against simulated time, titled, gridded and with its legend, as an image."""
     ax.set_xlabel("time (s)")
-    ax.set_title(f"{name}: mode amplitudes")
+    ax.set_title(title)
     ax.grid(True, alpha=0.3)
     ax.legend(fontsize=8)
     return _image(fig, canvas)
