@@ -274,9 +274,9 @@ class Liquid:
     def project_volume(self, x) -> np.ndarray:
         return _project_volume(x, self.topology, self.volumes)
 
-    def pressure(self, x, phi, q) -> np.ndarray:
-        """γκ + p_visc at the vertices (Pa)."""
-        ga, gv = surface.gradients(x, self.topology)
+    def pressure(self, x, phi, q, gradients=None) -> np.ndarray:
+        """γκ + p_visc at the vertices (Pa); `gradients`: x's (∇A, ∇V) when already known."""
+        ga, gv = surface.gradients(x, self.topology) if gradients is None else gradients
         kappa = surface.curvature(ga, gv)
         p = self.gamma * kappa
         if self.nu > 0:
@@ -320,13 +320,14 @@ class Liquid:
         q, u = self.flow(x, phi)
         dt = self.step_dt(x, u)
         x_new = self.project_volume(x + dt * u)
-        rate = 0.5 * np.einsum("ij,ij->i", u, u) - self.pressure(x_new, phi, q) / self.rho
+        gradients = surface.gradients(x_new, self.topology)  # for the pressure and the momentum
+        rate = 0.5 * np.einsum("ij,ij->i", u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
         mass = surface.lumped_mass(x_new, self._faces)
         rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
         phi_new = phi + dt * rate
         if self.filter > 0:
             phi_new = (1 - self.filter) * phi_new + self.filter * (self._neighbour_mean @ phi_new)
-        phi_new = self.with_momentum(x_new, phi_new)
+        phi_new = self.with_momentum(x_new, phi_new, gradients[1])
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
             from ..errors import Diverged
             raise Diverged("liquid: non-finite positions or potential", state.step)
@@ -352,13 +353,13 @@ class Liquid:
             out.append(phi[v0:v1] @ gv[v0:v1] / volume)
         return np.array(out)
 
-    def with_momentum(self, x, phi) -> np.ndarray:
+    def with_momentum(self, x, phi, gv=None) -> np.ndarray:
         """φ + δU·x per droplet, δU bringing its translation back to its droplet's `velocity`:
         momentum is kept exactly (Σ_i x_i ⊗ ∇V_i = V·I for the discrete volume, so the l = 1 part
         moves nothing else). Nothing acts between droplets, and a merge or split sets each
         droplet's velocity from the momenta it joins or shares, so each momentum is a constant
         that the discrete flow, the filter and the remeshes' transfers drift from."""
-        drift = self.translation(x, phi) - self.velocities
+        drift = self.translation(x, phi, gv) - self.velocities
         return phi - np.einsum("ij,ij->i", x, drift[self._droplet])
 
     def _check_energy(self, x, phi, q, mass, step) -> None:
