@@ -44,7 +44,7 @@ def smoothed(x, faces, phi, fraction: float = 0.1):
     from .upkeep import _umbrella
 
     x = np.asarray(x, float)
-    step = _umbrella(x, faces)
+    step = _umbrella(x, meshes.edges(faces))
     n = surface.vertex_normals(x, faces)
     step = fraction * (step - np.einsum("ij,ij->i", step, n)[:, None] * n)
     return x + step, phi + np.einsum("ij,ij->i", surface_gradient(x, faces, phi), step)

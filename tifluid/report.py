@@ -107,16 +107,12 @@ def _report_settings(settings: Settings, table: dict, where: str) -> list:
                 or not all(isinstance(s, int) and not isinstance(s, bool) and s >= 0 for s in c)):
             raise BadInput(f"{where} checkpoints: expected a list of steps (integers >= 0), got {presets.shown(c)}")
         settings.checkpoints = sorted(set(c))
-    if "evolver_iterations" in table:
-        n = table["evolver_iterations"]
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
-            raise BadInput(f"{where} evolver_iterations: expected an integer in [1, 100000], got {presets.shown(n)}")
-        settings.evolver_iterations = n
-    if "tension_max_steps" in table:
-        n = table["tension_max_steps"]
-        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
-            raise BadInput(f"{where} tension_max_steps: expected an integer in [1, 100000], got {presets.shown(n)}")
-        settings.tension_max_steps = n
+    for key in ("evolver_iterations", "tension_max_steps"):
+        if key in table:
+            n = table[key]
+            if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 100000:
+                raise BadInput(f"{where} {key}: expected an integer in [1, 100000], got {presets.shown(n)}")
+            setattr(settings, key, n)
     if "camera" in table:
         if table["camera"] not in CAMERAS:
             raise BadInput(f"{where} camera: expected one of {', '.join(map(repr, CAMERAS))}, got {table['camera']!r}")

@@ -77,11 +77,9 @@ def _arrays(topology):
     """Contiguous int32 arrays a kernel reads, made once per Topology."""
     if topology not in _cache:
         offsets, vf, corner = topology.vertex_faces
-        face_droplet = np.repeat(np.arange(topology.n_droplets, dtype=np.int32),
-                                 [b - a for a, b in topology.face_ranges])
         c = lambda a: np.ascontiguousarray(a, np.int32)
         _cache[topology] = dict(faces=c(topology.faces), offsets=c(offsets), vertex_faces=c(vf),
-                                corner=c(corner), face_droplet=c(face_droplet),
+                                corner=c(corner), face_droplet=c(topology.face_droplet),
                                 face_starts=np.array([a for a, _ in topology.face_ranges], np.intp))
     return _cache[topology]
 

@@ -65,6 +65,11 @@ class Topology:
         return np.repeat(np.arange(self.n_droplets, dtype=np.int32), [b - a for a, b in self.vertex_ranges])
 
     @cached_property
+    def face_droplet(self) -> np.ndarray:
+        """(F,) the droplet index of every face."""
+        return np.repeat(np.arange(self.n_droplets, dtype=np.int32), [b - a for a, b in self.face_ranges])
+
+    @cached_property
     def edges(self) -> np.ndarray:
         return meshes.edges(self.faces)
 

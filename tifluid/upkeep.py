@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import surface
+from . import meshes, surface
 
 
 @dataclass(frozen=True)
@@ -26,16 +26,14 @@ class Upkeep:
     smooth_below: float = 10.0      # degrees: smooth when the smallest angle falls below this
     smoothing: float = 0.5          # fraction of the tangential umbrella step
     iterations: int = 3             # smoothing passes each time it triggers
-    remesh_edge: float | None = None  # target edge length over the droplet radius (None: off)
 
     @classmethod
     def off(cls) -> "Upkeep":
-        return cls(smooth_below=0.0, remesh_edge=None)
+        return cls(smooth_below=0.0)
 
 
-def _umbrella(x, faces):
-    """Mean of each vertex's neighbours minus the vertex (N, 3), over unique edges."""
-    e = np.unique(np.sort(np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1), axis=0)
+def _umbrella(x, e):
+    """Mean of each vertex's neighbours minus the vertex (N, 3), over the unique edges `e`."""
     n = len(x)
     total = np.zeros((n, 3))
     count = np.bincount(e.ravel(), minlength=n).astype(np.float64)
@@ -47,9 +45,9 @@ def _umbrella(x, faces):
 def tangential_smoothing(x, faces, fraction: float = 0.5, iterations: int = 1, fixed=None):
     """x (N, 3) after `iterations` tangential umbrella steps of `fraction`; `fixed` vertices
     (e.g. a contact line) stay where they are."""
-    x = np.array(x, np.float64)
+    x, e = np.array(x, np.float64), meshes.edges(faces)
     for _ in range(iterations):
-        step = _umbrella(x, faces)
+        step = _umbrella(x, e)
         n = surface.vertex_normals(x, faces)
         step -= np.einsum("ij,ij->i", step, n)[:, None] * n
         if fixed is not None:

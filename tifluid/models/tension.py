@@ -72,7 +72,7 @@ class SurfaceTension:
             raise BadInput("scene: expected one droplet of positive volume per mesh component")
         self.radius = (3 * self.target / (4 * np.pi)) ** (1 / 3)
         self.vertex_radius = self.radius[top.droplet]
-        self.face_droplet = np.repeat(np.arange(top.n_droplets), [b - a for a, b in top.face_ranges])
+        self.face_droplet = top.face_droplet
         self.mu = MU_START
         self.lam = None
         self.solver = SymmetricSolver()
@@ -96,11 +96,12 @@ class SurfaceTension:
         P = self._metric(x)
         residual = -(ga - self.lam[self.topology.droplet][:, None] * gv).ravel()
         columns = self._droplet_columns(gv)
+        direction = wet.tangential(gv / self._mass(x)[:, None])  # the volume projection's, fixed for this step
         self.retries = 0
         while True:
             dx, dlam = self._solve(x, H + self.mu * P, residual, columns, self.target - volume)
             moved = wet.snap(x + dx.reshape(-1, 3))
-            x_new = self._project(self._cast(moved), wet.tangential(gv / self._mass(x)[:, None]))
+            x_new = self._project(self._cast(moved), direction)
             new_energy = self._energies_volumes(x_new)[0].sum()
             if new_energy <= energy * (1 + 8 * np.finfo(self.dtype).eps) or self.mu >= MU_MAX:
                 break

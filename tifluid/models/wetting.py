@@ -77,7 +77,7 @@ class Wetting:
             if self.wetted_area(x, c) <= 0:
                 raise BadInput(f"[[walls]] {c.wall}: droplet {c.droplet}'s rim runs clockwise about the "
                                "wall normal; expected outward faces and a normal into the liquid")
-        self.face_origins = self.origins[np.repeat(np.arange(top.n_droplets), [b - a for a, b in top.face_ranges])]
+        self.face_origins = self.origins[top.face_droplet]
         self._hessians = [self._shoelace_hessian(c) for c in contacts]
 
     def _wall_of(self, rim, size, d) -> int:
