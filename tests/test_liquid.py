@@ -62,6 +62,37 @@ def test_rayleigh_period_l3_at_642():
     assert abs(period / T - 1) <= 0.015, period / T - 1
 
 
+@pytest.mark.parametrize("follow", [0.0, 0.5])
+def test_rayleigh_period_with_vertices_off_the_fluid(follow):
+    """Vertices that follow only part of the tangential flow (their φ rate corrected by w·u, the
+    Bernoulli rate along their own path) trace the same drop: Rayleigh's l = 3 period still."""
+    period, T = measured_period(3, 3, follow=follow)
+    assert abs(period / T - 1) <= 0.015, period / T - 1
+
+
+def test_normal_moving_vertices_carry_the_fluids_potential():
+    """One step with the vertices moving along the normal only (follow = 0) against one with them
+    as fluid particles: the two meshes lie on one surface, and φ on them agrees (up to the gauge
+    constant) where the Lagrangian φ is interpolated at the other's vertices; the correction w·u − |u|²
+    it takes is over 5x what is left (measured 0.18 of it)."""
+    from tifluid import flow_upkeep
+
+    v, scene = scene_of(3)
+    out = {}
+    for follow in (1.0, 0.0):
+        liquid = Liquid(scene, surface_tension=1.0, density=1.0, dt=0.01, follow=follow)
+        state = liquid.initial_state(v, mode=3, amplitude=0.1, squeeze_mode=3, squeeze_speed=0.5)
+        u = liquid.flow(state.x, state.phi)[1]
+        w = liquid.mesh_velocity(state.x, u)
+        liquid.step(state)
+        out[follow] = state.x, state.phi, 0.01 * np.einsum("ij,ij->i", u - w, u)
+    (x1, phi1, _), (x0, phi0, correction) = out[1.0], out[0.0]
+    f = scene.topology.faces
+    assert np.abs(flow_upkeep.on_smooth_surface(x1, f, x0) - x0).max() < 2e-4          # the same surface
+    gap = phi0 - flow_upkeep.transferred(x1, f, phi1, x0)
+    assert np.abs(gap - gap.mean()).max() < 0.3 * np.abs(correction).max()
+
+
 def test_rayleigh_period_in_si_units():
     # a 2 cm water ball: T_2 = 0.74 s (the issue's figure); 162 vertices, so a coarser tolerance
     v, f = meshes.icosphere(2)

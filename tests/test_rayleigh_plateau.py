@@ -55,8 +55,30 @@ def test_smoothing_and_transfer_carry_a_linear_potential():
     h = flow_upkeep.sizing(v, f, 0.5, 12)
     u, g = flow_upkeep.graded_remesh(v, f, h)
     assert closed_surface_problem(u, g) is None and surface.min_angle(u, g) > 15
-    moved = np.abs(flow_upkeep.transferred(v, f, v @ a, u) - u @ a).max()
-    assert moved < 1e-9   # the new vertices lie on the old surface: a linear φ is interpolated exactly
+    rng = np.random.default_rng(1)
+    b = rng.dirichlet(np.ones(3), len(f))
+    on_old = np.einsum("fk,fkd->fd", b, v[f]) + 1e-9 * rng.normal(size=(len(f), 3))   # points on the old triangles
+    moved = np.abs(flow_upkeep.transferred(v, f, v @ a, on_old) - on_old @ a).max()
+    assert moved < 1e-7   # interpolated at the closest point: a linear φ exactly
+
+
+def test_largest_curvature_of_sphere_and_cylinder():
+    v, f = meshes.icosphere(4)
+    v = 2.0 * v
+    assert np.allclose(flow_upkeep.largest_curvature(v, f), 0.5, rtol=0.1)   # 1/R: -6% to +9% (area-weighted normals)
+    v, f = meshes.capsule(0.5, 12.0, 24)
+    middle = np.abs(v[:, 2]) < 3
+    assert np.allclose(flow_upkeep.largest_curvature(v, f)[middle], 2.0, rtol=0.03)  # 1/r around a cylinder
+    h = flow_upkeep.sizing(v, f, 0.3, 24)
+    assert np.allclose(h[middle], 2 * np.pi * 0.5 / 24, rtol=0.03)                  # 24 edges around it
+
+
+def test_phong_projection_is_closer_to_the_sphere():
+    coarse, fine = meshes.icosphere(2), 0.97 * meshes.icosphere(4)[0]
+    flat = flow_upkeep.transferred(*coarse, coarse[0], fine)
+    smooth = flow_upkeep.on_smooth_surface(*coarse, fine)
+    error = lambda p: np.abs(np.linalg.norm(p, axis=1) - 1).max()
+    assert error(smooth) < 0.2 * error(flat)     # Phong at 0.5: 0.0024 against the flat triangles' 0.0167
 
 
 def test_graded_remesh_refines_the_neck():

@@ -145,10 +145,11 @@ def replace_id(drop, i):
 
 def pi_shape(edge):
     """A Π of rods (radius 0.2) whose two legs both dip into the unit sphere: a second contact."""
-    M.set_circular_segments(24)
-    leg = lambda x: (M.Manifold.cylinder(1.5, 0.2).translate((x, 0, 0)) + M.Manifold.sphere(0.2).translate((x, 0, 0))
-                     + M.Manifold.sphere(0.2).translate((x, 0, 1.5)))
-    bar = M.Manifold.cylinder(2.2, 0.2, center=True).rotate((0, 90, 0)).translate((0, 0, 1.5))
+    n = 24  # segments around each rod (positional: manifold3d 3 calls it circular_segments, 4 quality)
+    leg = lambda x: (M.Manifold.cylinder(1.5, 0.2, 0.2, n).translate((x, 0, 0))
+                     + M.Manifold.sphere(0.2, n).translate((x, 0, 0))
+                     + M.Manifold.sphere(0.2, n).translate((x, 0, 1.5)))
+    bar = M.Manifold.cylinder(2.2, 0.2, 0.2, n, center=True).rotate((0, 90, 0)).translate((0, 0, 1.5))
     return surgery.remeshed(*surgery.from_manifold(leg(1.1) + leg(-1.1) + bar), edge)
 
 
@@ -170,9 +171,10 @@ R_BALL, R_NECK, C = 0.5, 0.1, 1.0   # two balls at z = ±C joined by a rod
 
 @pytest.fixture(scope="module")
 def dumbbell():
-    M.set_circular_segments(32)
-    solid = (M.Manifold.sphere(R_BALL).translate((0, 0, C)) + M.Manifold.sphere(R_BALL).translate((0, 0, -C))
-             + M.Manifold.cylinder(2 * C, R_NECK, center=True))
+    n = 32  # segments around
+    solid = (M.Manifold.sphere(R_BALL, n).translate((0, 0, C))
+             + M.Manifold.sphere(R_BALL, n).translate((0, 0, -C))
+             + M.Manifold.cylinder(2 * C, R_NECK, R_NECK, n, center=True))
     return surgery.remeshed(*surgery.from_manifold(solid), 0.08)
 
 

@@ -272,7 +272,8 @@ def integrator(preset: Preset, scene_: Scene, state: State):
 
     fl, spec = preset.fluid, preset.droplet_specs()[0]
     liquid = Liquid(scene_, dtype=_ti.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
-                    viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter)
+                    viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter,
+                    follow=preset.forces.follow)
     if state.phi is not None:  # a saved state: it is its own start, momentum included
         liquid.load(state)
         return liquid, state

@@ -17,6 +17,7 @@ REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose small
 SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
 LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target (a fresh remesh leaves up to ~1.8)
+SHORT_EDGES = 0.3  # ... or when the short edges (2nd percentile) fall to this fraction of theirs (a fresh one: ~0.45)
 
 
 class Driver:
@@ -171,8 +172,8 @@ class Driver:
     def refines(self) -> bool:
         """`neck_edges` (liquid): every REFINE_EVERY steps, a droplet whose smallest angle fell below
         REMESH_BELOW, or whose edges outgrew their targets (`flow_upkeep.sizing`: neck_edges around
-        a neck) by LONG_EDGE, is remeshed to those targets; φ and q are interpolated onto the new
-        vertices and the time step follows the shortest edges."""
+        a neck) by LONG_EDGE or crowded below SHORT_EDGES of them, is remeshed to those targets; φ and q are interpolated onto the new
+        vertices (the liquid's step then follows the shortest edges)."""
         if self.state.step % REFINE_EVERY:
             return False
         from . import flow_upkeep, surface
@@ -186,7 +187,9 @@ class Driver:
             v, g = top.droplet_mesh(d, x)
             own = {k: np.asarray(a)[v0:v1] for k, a in carried.items()}
             h = flow_upkeep.sizing(v, g, self._edge0, f.neck_edges)
-            if surface.min_angle(v, g) >= REMESH_BELOW and flow_upkeep.long_edges(v, g, h) <= LONG_EDGE:
+            ratio = flow_upkeep.edge_ratios(v, g, h)
+            if (surface.min_angle(v, g) >= REMESH_BELOW and ratio.max() <= LONG_EDGE
+                    and np.percentile(ratio, 2) >= SHORT_EDGES):
                 parts.append(d), fields.append(own)
                 continue
             u, e = flow_upkeep.graded_remesh(v, g, h)
@@ -203,16 +206,13 @@ class Driver:
         return True
 
     def _follow_edges(self) -> None:
-        """The liquid's capillary step at the shortest edges (a refined neck), and the run's last
-        step moved so that it still ends at `duration`."""
+        """A liquid's run, timed, ends at `duration` still: its step count estimated again at the
+        new mesh's time step."""
         p, liquid = self.preset, self.integrator
-        if p.forces.model != "liquid" or not p.forces.neck_edges or p.run.dt not in (None, "auto"):
+        if p.forces.model != "liquid" or p.run.duration is None:
             return
-        edge = float(np.percentile(meshes.edge_lengths(self.state.x, self.faces), 2))
-        liquid.dt = min(liquid.dt, p.run.cfl * np.sqrt(liquid.rho * edge**3 / (2 * np.pi * liquid.gamma)))
-        if p.run.duration is not None:
-            left = max(p.run.duration - self.state.time, 0.0)
-            self.limit = min(self.state.step + int(np.ceil(left / liquid.dt - 1e-9)), p.run.max_steps)
+        left = max(p.run.duration - self.state.time, 0.0)
+        self.limit = min(self.state.step + int(np.ceil(left / liquid.dt - 1e-9)), p.run.max_steps)
 
     def load(self, state) -> None:
         """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""

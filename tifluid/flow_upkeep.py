@@ -4,13 +4,17 @@
   vertices to first order, φ(x + δ) = φ + ∇_s φ·δ (δ is tangential, so only ∇_s φ enters).
   Vertices that simply follow the fluid crowd and stretch (a retracting end bulb is wrecked by
   t ≈ 3.3 in prototyping); a little of this each step keeps them spread.
-- `sizing`: a target edge length per vertex that keeps `around` edges on every cross-section of a
-  thinning neck: h = clamp(2π·r/around, h_min, h_max), r half the local thickness (an inward ray).
+- `sizing`: a target edge length per vertex that keeps `around` edges to a full turn of the
+  surface normal: h = clamp(2π/(around·κ_max), h_min, h_max), κ_max the largest curvature. On a
+  thinning neck of radius r that is `around` edges around it; on the sharp collar behind a
+  retracting end bulb (a single ring of the neck rule's mesh there, at 16 around) it is the
+  collar's bend that sets it.
 - `graded_remesh`: `remesh_botsch` (one target edge) made to follow such a sizing field along an
   axis. The mesh is mapped by a local scaling h_max/h(s) (s the coordinate along the axis,
   h(s) the smallest target near s, its slope limited): Z = ∫ h_max/h ds along the axis and the
   distance from it scaled by h_max/h(s). Uniform edges h_max in that space are edges h(s) back
-  in ours; the new vertices are then put back onto the old surface (closest points).
+  in ours; the new vertices are then put back onto the old surface (closest points, lifted to
+  its Phong surface: `on_smooth_surface`).
 - `transferred`: values carried to new vertices by barycentric interpolation at their closest
   points on the old surface (a closest-vertex copy would jolt φ by ∇φ·h/2).
 """
@@ -19,7 +23,6 @@ from __future__ import annotations
 import numpy as np
 
 from . import meshes, surface
-from .intersect import inward_thickness
 from .metrics import solid_moments
 
 
@@ -50,13 +53,28 @@ def smoothed(x, faces, phi, fraction: float = 0.1):
     return x + step, phi + np.einsum("ij,ij->i", surface_gradient(x, faces, phi), step)
 
 
+def largest_curvature(x, faces) -> np.ndarray:
+    """(N,) the largest normal curvature at each vertex, estimated along its edges: the turn of the
+    vertex normals over each edge, |n_i − n_j| / |x_i − x_j| (1/R on a sphere, 1/r around a
+    cylinder of radius r), its largest over the vertex's edges."""
+    n = surface.vertex_normals(x, faces)
+    e = meshes.edges(faces)
+    k = np.linalg.norm(n[e[:, 0]] - n[e[:, 1]], axis=1) / np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
+    out = np.zeros(len(x))
+    np.maximum.at(out, e[:, 0], k)
+    np.maximum.at(out, e[:, 1], k)
+    return out
+
+
 def sizing(x, faces, h_max: float, around: int = 16, h_min: float | None = None) -> np.ndarray:
-    """(N,) target edge per vertex: 2π·r/around on a neck of radius r, within [h_min, h_max]
-    (h_min defaults to h_max / 4)."""
+    """(N,) target edge per vertex: `around` edges to a full turn of the surface normal,
+    h = 2π/(around·κ_max), within [h_min, h_max] (h_min defaults to h_max / 4). Around a neck of
+    radius r that is 2π·r/around, `around` edges on its cross-section; along a sharp collar
+    behind a retracting bulb, the collar's own bend."""
     h_min = h_max / 4 if h_min is None else h_min
-    reach = 2 * around * h_max / (2 * np.pi)
-    r = np.minimum(inward_thickness(x, faces, reach), reach) / 2
-    return np.clip(2 * np.pi * r / around, h_min, h_max)
+    kappa = largest_curvature(np.asarray(x, float), faces)
+    with np.errstate(divide="ignore"):
+        return np.clip(2 * np.pi / (around * kappa), h_min, h_max)
 
 
 def _axis(x, faces):
@@ -88,24 +106,44 @@ def graded_remesh(x, faces, h, iterations: int = 10, slope: float = 0.25):
     z_new = (u - centre) @ axis
     s_new = np.interp(z_new, Z, grid)
     v = warp(u, np.interp(s_new, grid, hg) / h_max, s_new)
-    v = transferred(x, faces, x, v)      # back onto the old surface (the warp bends flat triangles)
+    v = on_smooth_surface(x, faces, v)   # back onto the old surface (the warp bends flat triangles)
     return np.ascontiguousarray(v, float), np.ascontiguousarray(g, np.int32)
+
+
+def _closest(old_x, old_faces, new_x):
+    """(face, barycentrics) of each new point's closest point on the old surface."""
+    import gpytoolbox
+
+    _, face, bary = gpytoolbox.squared_distance(np.asarray(new_x, float), np.asarray(old_x, float),
+                                                F=np.asarray(old_faces, np.int32), use_cpp=True)
+    return face, bary
 
 
 def transferred(old_x, old_faces, values, new_x) -> np.ndarray:
     """`values` (per old vertex, (N,) or (N, k)) at the new vertices, interpolated at their closest
     points on the old surface."""
-    import gpytoolbox
-
-    old_faces = np.asarray(old_faces, np.int32)
-    _, face, bary = gpytoolbox.squared_distance(np.asarray(new_x, float), np.asarray(old_x, float),
-                                                F=old_faces, use_cpp=True)
-    values = np.asarray(values, float)
-    corners = values[old_faces[face]]                     # (M, 3) or (M, 3, k)
+    face, bary = _closest(old_x, old_faces, new_x)
+    corners = np.asarray(values, float)[np.asarray(old_faces)[face]]     # (M, 3) or (M, 3, k)
     return np.einsum("mk,mk...->m...", bary, corners)
 
 
-def long_edges(x, faces, h) -> float:
-    """The largest ratio of an edge's length to its ends' mean target."""
+def on_smooth_surface(old_x, old_faces, new_x, shape: float = 0.5) -> np.ndarray:
+    """The new points put on the old mesh's Phong surface (Boubekeur & Alexa, "Phong
+    Tessellation", 2008): a point p = Σ b_k x_k of an old triangle goes to Σ b_k π_k(p), π_k the
+    projection onto vertex k's tangent plane, blended by `shape` (0.5: a fine icosphere put on a
+    coarse one's surface is 0.24% off the sphere at most, against 1.7% on its flat triangles and
+    0.74% at Phong's usual 0.75). The old triangles' own plane
+    would leave a crease at every old edge, which a finer mesh then resolves as a sharp bend
+    (and its curvature sizing refines further, to the smallest edge)."""
+    old_x, old_faces = np.asarray(old_x, float), np.asarray(old_faces)
+    face, bary = _closest(old_x, old_faces, new_x)
+    corners, normals = old_x[old_faces[face]], meshes.vertex_normals(old_x, old_faces)[old_faces[face]]
+    p = np.einsum("mk,mkd->md", bary, corners)
+    lift = np.einsum("mkd,mkd->mk", p[:, None] - corners, normals)     # (p − x_k)·n_k
+    return p - shape * np.einsum("mk,mk,mkd->md", bary, lift, normals)
+
+
+def edge_ratios(x, faces, h) -> np.ndarray:
+    """Each edge's length over its ends' mean target."""
     e = meshes.edges(faces)
-    return float((np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / (0.5 * (h[e[:, 0]] + h[e[:, 1]]))).max())
+    return np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1) / (0.5 * (h[e[:, 0]] + h[e[:, 1]]))

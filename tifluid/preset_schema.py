@@ -88,8 +88,11 @@ class Forces:
     split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
     smoothing: float = spec(0.0, range=(0.0, 0.5), doc="liquid: tangential smoothing of the vertices each step, as a "
                                                        "fraction of the umbrella step (φ moves with them; 0: off)")
-    neck_edges: int = spec(0, range=(0, 64), doc="liquid: remesh a thinning neck finer, to keep this many edges around "
-                                                 "it (down to a quarter of the start's edge; 0: off); the time step follows")
+    follow: float = spec(1.0, range=(0.0, 1.0), doc="liquid: the fraction of the flow's tangential velocity the vertices "
+                                                 "follow (1: they are fluid particles; 0: normal motion only, φ corrected)")
+    neck_edges: int = spec(0, range=(0, 64), doc="liquid: remesh finer where the surface bends, this many edges to a full "
+                                                 "turn of its normal (so many around a thinning neck; down to a quarter of "
+                                                 "the start's edge; 0: off); the time step follows")
     per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
     per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
     repulsion: str = spec("auto", choices=("direct", "barnes-hut", "auto"),

@@ -180,7 +180,7 @@ class Liquid:
 
     def __init__(self, scene, dtype=ti.f64, surface_tension=DEFAULTS["surface_tension"],
                  density=DEFAULTS["density"], viscosity=DEFAULTS["viscosity"], dt=None,
-                 cfl=DEFAULTS["cfl"], filter=0.0, rotation=None, rtol=1e-10):
+                 cfl=DEFAULTS["cfl"], filter=0.0, follow=1.0, rotation=None, rtol=1e-10):
         if rotation is not None and np.any(np.asarray(rotation, float) != 0):
             raise BadInput("[fluid] rotation: the liquid model is potential flow, which carries no "
                            "vorticity, so a spinning drop cannot be represented; expected no rotation, "
@@ -198,7 +198,9 @@ class Liquid:
         if not 0 <= filter < 1:
             raise BadInput(f"[fluid] filter: expected a number in [0, 1), got {filter}")
         self.gamma, self.rho, self.nu = float(surface_tension), float(density), float(viscosity)
-        self.cfl, self.filter, self.dtype, self.rtol = float(cfl), float(filter), dtype, rtol
+        if not 0 <= follow <= 1:
+            raise BadInput(f"[forces] follow: expected a number in [0, 1], got {follow}")
+        self.cfl, self.filter, self.follow, self.dtype, self.rtol = float(cfl), float(filter), float(follow), dtype, rtol
         self._given_dt = None if dt is None or dt == "auto" else float(dt)
         if self._given_dt is not None and not (np.isfinite(self._given_dt) and self._given_dt > 0):
             raise BadInput(f"[run] dt: expected a positive number of seconds or \"auto\", got {dt}")
@@ -303,7 +305,7 @@ class Liquid:
     def step_dt(self, x, u) -> float:
         """This step's dt (dt = "auto"), from this state alone: the capillary limit, which goes as
         h^(3/2), shortened once the short edges (their 2nd percentile) fall below CROWDED of the
-        mean (vertices crowding into a retracting end bulb; a fresh mesh has about 0.92, and a
+        mean (vertices crowding into a retracting end bulb, a refined neck; a fresh mesh has about 0.92, and a
         wobble's small deformation leaves dt steady, as symplectic Euler wants), and short enough
         that no vertex moves more than MAX_MOVE of the shortest edge (a fresh merge's neck opens
         at metres per second)."""
@@ -315,13 +317,27 @@ class Liquid:
         speed = float(np.sqrt(np.einsum("ij,ij->i", u, u).max()))
         return min(dt, MAX_MOVE * float(lengths.min()) / speed) if speed > 0 else dt
 
+    def mesh_velocity(self, x, u) -> np.ndarray:
+        """The vertices' velocity w: the fluid's u less (1 − follow) of its tangential part relative
+        to each droplet's translation (follow = 1: the vertices are fluid particles; 0: they move
+        only along the normal and with the drop). The shape moves the same either way."""
+        if self.follow == 1.0:
+            return u
+        gv = surface.gradients(x, self.topology)[1]
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        rel = u - self.velocities[self._droplet]
+        tangential = rel - np.einsum("ij,ij->i", rel, n)[:, None] * n
+        return u - (1.0 - self.follow) * tangential
+
     def step(self, state: State) -> None:
         x, phi = state.x, state.phi
         q, u = self.flow(x, phi)
-        dt = self.step_dt(x, u)
-        x_new = self.project_volume(x + dt * u)
+        w = self.mesh_velocity(x, u)
+        dt = self.step_dt(x, w)
+        x_new = self.project_volume(x + dt * w)
         gradients = surface.gradients(x_new, self.topology)  # for the pressure and the momentum
-        rate = 0.5 * np.einsum("ij,ij->i", u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
+        # Bernoulli along the vertices' own path: dφ/dt = ∂φ/∂t + w·u = w·u − ½|u|² − p/ρ
+        rate = np.einsum("ij,ij->i", w - 0.5 * u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
         mass = surface.lumped_mass(x_new, self._faces)
         rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
         phi_new = phi + dt * rate
