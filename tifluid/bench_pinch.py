@@ -1,7 +1,7 @@
 """Bench rows for the Rayleigh–Plateau instability and pinch-off (liquid model on meshes.capsule).
 Units γ = ρ = R = 1: lengths in R, times in √(ρR³/γ). Each function returns a dict of plain numbers.
 
-    python -m tifluid.bench_pinch            # every row, printed (about 15 minutes on 2 cores)
+    python -m tifluid.bench_pinch            # every row, printed (about 20 minutes on 2 cores; pinch 11)
     python -m tifluid.bench_pinch growth     # one of: growth, oscillation, pinch
 """
 from __future__ import annotations
@@ -71,8 +71,9 @@ def thinnest(x, faces, reach: float = 4.0) -> float:
 
 def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> dict:
     """The `pinch` preset run through the Driver (smoothing, neck refinement, split): when and at
-    what neck radius it split, the drops' target and mesh volumes against the start."""
-    from . import meshes, surface
+    what neck radius it split, the drops' target and mesh volumes against the start, and each final
+    drop's axis ratio (smallest, largest) since the last split (the drops oscillating on)."""
+    from . import meshes, metrics, surface
     from .driver import Driver
 
     driver = Driver(pinch_preset(around, duration, **forces))
@@ -86,10 +87,11 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
             steps += 1
             x, top = driver.state.x, driver.scene.topology
             if driver.state.step % 10 == 0 or driver.events and driver.events[-1]["step"] == driver.state.step:
+                drops = [top.droplet_mesh(d, x) for d in range(top.n_droplets)]
                 row = dict(t=driver.state.time, step=driver.state.step, drops=top.n_droplets,
                            vertices=top.n_vertices, dt=driver.integrator.dt,
-                           neck=min(thinnest(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)),
-                           min_angle=min(surface.min_angle(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)))
+                           neck=min(thinnest(*m) for m in drops), min_angle=min(surface.min_angle(*m) for m in drops),
+                           axis_ratios=[metrics.shape_metrics(*m)["axis_ratio"] for m in drops])
                 history.append(row)
                 if log:
                     print(row, flush=True, file=log)
@@ -99,12 +101,14 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
     x, top = driver.state.x, driver.scene.topology
     splits = [e for e in driver.events if e["kind"] == "split"]
     mesh_volumes = [meshes.signed_volume(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)]
+    since = [r["axis_ratios"] for r in history if r["drops"] == top.n_droplets]   # the drops after the last split
+    swings = [(min(a), max(a)) for a in zip(*since)] if since else []
     return dict(around=around, t=driver.state.time, steps=steps, s_per_step=seconds / max(steps, 1),
                 error=error, drops=top.n_droplets, splits=[(e["time"], e["neck_radius"]) for e in splits],
                 remeshes=sum(e["kind"] == "remesh" for e in driver.events),
                 volume_error=sum(mesh_volumes) / start_volume - 1,
                 target_error=sum(d.volume for d in driver.scene.droplets) / start_volume - 1,
-                volumes=mesh_volumes, history=history)
+                volumes=mesh_volumes, axis_ratio_swings=swings, history=history)
 
 
 ROWS = {"growth": growth_rate, "oscillation": oscillation, "pinch": pinch_off}
@@ -112,6 +116,9 @@ ROWS = {"growth": growth_rate, "oscillation": oscillation, "pinch": pinch_off}
 
 def main(argv=None) -> None:
     names = (argv if argv is not None else sys.argv[1:]) or list(ROWS)
+    if set(names) - set(ROWS):
+        print(f"tifluid.bench_pinch: expected rows among {', '.join(ROWS)}, got {' '.join(names)}", file=sys.stderr)
+        sys.exit(2)
     for name in names:
         row = ROWS[name](log=sys.stdout) if name == "pinch" else ROWS[name]()
         row.pop("history", None)

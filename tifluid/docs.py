@@ -31,7 +31,7 @@ PHYSICS = {
                    ("squeeze", 0.185),  # a quarter period: the squeeze at its deepest
                    ("wobble-viscous", 0.37),  # as wobble, smaller
                    ("collide", 0.16, "render.azimuth=90"),  # side on, coalescing: the bridge between them widening
-                   ("pinch", 0.015)],  # end bulbs, necks thinning (it diverges at about 18 ms yet)
+                   ("pinch", 0.015)],  # end bulbs, necks thinning (they break at about 20 ms)
 }
 TILE = 200  # pixels, each side
 TABLE_HEAD = "| preset | steps | pole ratio | sphericity | radius dev. | V/V0 |"

@@ -12,7 +12,7 @@ from .errors import BadInput, TopologyError
 from .topology import Topology
 
 
-SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile)
+SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile) or a split (its caps round off)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
 SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
@@ -48,8 +48,9 @@ class Driver:
             self.integrator.step(self.state, n)
             return
         for _ in range(n):
+            before = self.state.time
             self.integrator.step(self.state)
-            self.smooth()
+            self.smooth(self.state.time - before)
             if self.topology_changes():
                 break  # a new scene: the caller records it before stepping on
             if self.converged:
@@ -89,8 +90,7 @@ class Driver:
         self._necks = {}
         if event["kind"] == "split":
             self._parted.add(frozenset(event["ids"]))
-        if event["kind"] == "merge":  # its bridge is the new drop's thinnest place until it widens
-            self._split_from = self.state.step + SPLIT_AFTER_MERGE
+        self._split_from = self.state.step + SPLIT_AFTER_MERGE  # a merge's bridge widens, a split's caps round off
         source, phi = x.copy(), self.state.phi  # the old surface where the new one lies, and its φ
         if event["kind"] == "merge":  # the two drops were moved together
             for d, offset in zip(sorted(pairs[0]), event.pop("offsets")):
@@ -120,14 +120,16 @@ class Driver:
         state.extra = {k: transferred(source, self.faces, a, x_new) for k, a in self.state.extra.items()}
         return state
 
-    def smooth(self) -> None:
-        """`[forces] smoothing` (liquid): a tangential smoothing step, φ carried with the vertices."""
+    def smooth(self, dt: float) -> None:
+        """`[forces] smoothing` (liquid): a tangential smoothing step after a step of `dt`, φ carried
+        with the vertices; a step shorter than the capillary limit moved them less, and is smoothed less."""
         f = self.preset.forces
         if f.model != "liquid" or not f.smoothing or f.upkeep == "off":
             return
         from .flow_upkeep import smoothed
 
-        self.state.x, self.state.phi = smoothed(self.state.x, self.faces, self.state.phi, f.smoothing)
+        fraction = f.smoothing * min(1.0, dt / self.integrator.dt)
+        self.state.x, self.state.phi = smoothed(self.state.x, self.faces, self.state.phi, fraction)
 
     def remeshes(self) -> bool:
         """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is

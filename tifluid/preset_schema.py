@@ -87,7 +87,8 @@ class Forces:
     split: bool = spec(True, doc="liquid: a neck thinner than split_radius is cut and both sides capped")
     split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
     smoothing: float = spec(0.0, range=(0.0, 0.5), doc="liquid: tangential smoothing of the vertices each step, as a "
-                                                       "fraction of the umbrella step (φ moves with them; 0: off)")
+                                                       "fraction of the umbrella step (less in a step shorter than "
+                                                       "the capillary limit; φ moves with them; 0: off)")
     follow: float = spec(1.0, range=(0.0, 1.0), doc="liquid: the fraction of the flow's tangential velocity the vertices "
                                                  "follow (1: they are fluid particles; 0: normal motion only, φ corrected)")
     neck_edges: int = spec(0, range=(0, 64), doc="liquid: remesh finer where the surface bends, this many edges to a full "

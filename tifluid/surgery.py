@@ -166,13 +166,18 @@ def rounded_seam(v, f, va, vb, band: float, iterations: int = 10) -> np.ndarray:
     by `iterations` umbrella steps of one half: the cusp where two drops meet becomes a neck a few
     edges wide. A liquid cannot start from the cusp: its curvature there, tens of times the drops',
     fires the ring of seam vertices off within a step."""
+    v = np.asarray(v, np.float64)
+    return _relaxed(v, f, np.maximum(cKDTree(va).query(v)[0], cKDTree(vb).query(v)[0]) < band, iterations)
+
+
+def _relaxed(v, f, moving, iterations: int) -> np.ndarray:
+    """v with the `moving` vertices relaxed by `iterations` umbrella steps of one half."""
     v = np.array(v, np.float64)
-    seam = np.maximum(cKDTree(va).query(v)[0], cKDTree(vb).query(v)[0]) < band
     e = meshes.edges(f)
     adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (len(v),) * 2).tocsr()
     inv_degree = 1 / np.asarray(adj.sum(1)).ravel()
     for _ in range(iterations):
-        v[seam] += 0.5 * ((adj @ v) * inv_degree[:, None] - v)[seam]
+        v[moving] += 0.5 * ((adj @ v) * inv_degree[:, None] - v)[moving]
     return v
 
 
@@ -238,6 +243,7 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
 # --- necks and splitting ----------------------------------------------------------------------
 
 MIN_PIECE = 0.005  # a split's smaller piece holds at least this fraction of the volume
+MIN_DROP = 4 * np.pi / 3  # ... and a piece under this many target edges cubed (a ball of one edge's radius) is let go
 
 
 @dataclass(frozen=True)
@@ -253,8 +259,11 @@ def necks(x, topology: Topology, min_radius: float) -> list:
     of thin vertices, at its thinnest vertex.
 
     Thickness is measured by casting a ray inward along each vertex normal (intersect.
-    inward_thickness). The neck's axis is the direction the patch's normals are most
-    perpendicular to (the smallest eigenvector of Σ n nᵀ: a neck's normals point radially)."""
+    inward_thickness). The neck's axis, the cutting plane's normal, is the one of least cross-section
+    through the neck point among the direction the patch's normals are most perpendicular to (the
+    smallest eigenvector of Σ n nᵀ: a round neck's normals point radially) and the droplet's three
+    principal axes: behind a retracting end bulb the neck's rear wall faces along the thread, and
+    the normals alone then tip the plane along it."""
     x = np.asarray(x, np.float64)
     out = []
     for d in range(topology.n_droplets):
@@ -268,14 +277,27 @@ def necks(x, topology: Topology, min_radius: float) -> list:
         graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(len(v), len(v)))
         label = connected_components(graph, directed=False)[1][thin]
         normals = vertex_normals(v, f)
+        principal = np.linalg.eigh(solid_moments(v, f)[2])[1].T
+        solid = to_manifold(v, f)
         for patch in np.unique(label):
             members = thin[label == patch]
             n = normals[members]
-            axis = np.linalg.eigh(n.T @ n)[1][:, 0]
             i = members[np.argmin(thick[members])]
             centre = v[i] - normals[i] * thick[i] / 2
+            candidates = [np.linalg.eigh(n.T @ n)[1][:, 0], *principal]
+            axis = min(candidates, key=lambda a: _section_area(solid, centre, a, thick[i] / 20) or np.inf)
             out.append(Neck(d, tuple(map(float, centre)), tuple(map(float, axis)), float(thick[i] / 2)))
     return out
+
+
+def _section_area(solid: manifold3d.Manifold, point, normal, size: float) -> float:
+    """The area of the piece of `solid`'s section by the plane through `point` normal to `normal`
+    that holds the point (0 where the plane misses the solid there)."""
+    rot = _frame(normal)
+    local = solid.translate(tuple(-np.asarray(point, float))).transform(np.c_[rot, np.zeros(3)])
+    probe = manifold3d.CrossSection.square((size, size), True)
+    pieces = [c for c in local.slice(0.0).decompose() if (c ^ probe).area() > 0]
+    return float(pieces[0].area()) if pieces else 0.0
 
 
 def section_radius(x, topology: Topology, neck: Neck) -> float:
@@ -283,11 +305,7 @@ def section_radius(x, topology: Topology, neck: Neck) -> float:
     point): the neck's radius measured on the whole section, 0 if the plane misses the liquid
     there. A single vertex's inward ray can read a spike or a bad triangle as a thin place."""
     v, f = topology.droplet_mesh(neck.droplet, np.asarray(x, np.float64))
-    rot, origin = _frame(neck.normal), np.asarray(neck.point, float)
-    size = neck.radius / 10
-    probe = manifold3d.CrossSection.square((size, size), True)
-    pieces = [s for s in to_manifold((v - origin) @ rot.T, f).slice(0.0).decompose() if (s ^ probe).area() > 0]
-    return float(np.sqrt(pieces[0].area() / np.pi)) if pieces else 0.0
+    return float(np.sqrt(_section_area(to_manifold(v, f), neck.point, neck.normal, neck.radius / 10) / np.pi))
 
 
 def _frame(normal) -> np.ndarray:
@@ -300,14 +318,19 @@ def _frame(normal) -> np.ndarray:
 
 def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, iterations: int = 10):
     """The droplet cut in two at `neck`; returns (x_new, topology_new, droplets_new, mapping, event),
-    or None when the cut would only shave off a sliver (under MIN_PIECE of the volume).
+    or None when the cut would only shave off a sliver (under MIN_PIECE of the volume) or does not
+    sever the droplet at all.
 
     The cut is a slab target_edge/50 thick whose outline is the neck's own cross-section (the
     manifold3d slice through the neck plane, the piece around the neck point, grown a little), so
-    nothing else of the droplet is touched; both sides come out flat-capped and are remeshed.
+    nothing else of the droplet is touched; both sides come out flat-capped and are remeshed, and
+    each cap is relaxed into a dome (the rest of the piece stays): a flat cap's rim, a right angle,
+    would fire a liquid's ring of rim vertices off, as a merge's cusp would.
     The larger piece keeps the droplet's place and id, the other comes last with id max + 1;
     both keep its velocity; their target volumes share its target in proportion to their volumes,
-    so they add up to it exactly. TopologyError if the cut does not make two genus-0 pieces."""
+    so they add up to it exactly. A piece too small for the mesh (a satellite drop under MIN_DROP
+    target edges cubed, a ball of one edge's radius) is let go: the event's `dropped_volume`.
+    TopologyError if the cut does not make two genus-0 pieces."""
     x = np.asarray(x, np.float64)
     d, drop = neck.droplet, droplets[neck.droplet]
     v, f = topology.droplet_mesh(d, x)
@@ -320,29 +343,36 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
         raise TopologyError(f"droplet {drop.id}: the neck plane does not cut the liquid at the neck point")
     cutter = manifold3d.Manifold.extrude(section[0].offset(thin), thin).translate((0.0, 0.0, -thin / 2))
     pieces = (local - cutter).decompose()
+    if len(pieces) == 1:
+        return None  # the plane did not sever it: a dent or a fresh cap's spike, not a neck
     if len(pieces) != 2 or any(p.genus() != 0 for p in pieces):
         raise TopologyError(f"droplet {drop.id}: cutting the neck gave {len(pieces)} pieces, not two drops")
     if min(p.volume() for p in pieces) < MIN_PIECE * sum(p.volume() for p in pieces):
         return None  # a sliver (a fin or ripple crossing the plane sideways), not a neck between two drops
-    cut = [from_manifold(p) for p in pieces]
+    total = sum(p.volume() for p in pieces)
+    kept = [p for p in pieces if p.volume() >= MIN_DROP * target_edge**3] or [max(pieces, key=lambda p: p.volume())]
+    cut = [from_manifold(p) for p in kept]
     # each old vertex belongs to the piece that kept it (the cut keeps every vertex outside the slab)
     owner = np.argmin([cKDTree(pv).query((v - origin) @ rot.T)[0] for pv, _ in cut], axis=0)
     remeshed_pieces = []
+    reach = np.sqrt(section[0].area() / np.pi) + 2 * target_edge   # the cap and two edges round it
     for k, (pv, pf) in enumerate(cut):
         pv, pf = remeshed(pv @ rot + origin, pf, target_edge, iterations)
+        near = (pv - origin) @ rot.T
+        pv = _relaxed(pv, pf, (np.abs(near[:, 2]) < 2 * target_edge) & (np.hypot(*near[:, :2].T) < reach), 10)
         remeshed_pieces.append((pv, pf, meshes.signed_volume(pv, pf), owner == k))
     remeshed_pieces.sort(key=lambda p: -p[2])
-    mesh_total = sum(p[2] for p in remeshed_pieces)
+    mesh_total = sum(p[2] for p in remeshed_pieces) * total / sum(p.volume() for p in kept)  # a let-go piece's share too
     v0, v1 = topology.vertex_ranges[d]
     fresh = max(max(topology.ids), max(o.id for o in droplets)) + 1
     new = []
     for k, (pv, pf, vol, own) in enumerate(remeshed_pieces):
         piece = replace(drop, id=drop.id if k == 0 else fresh, volume=drop.volume * vol / mesh_total)
         new.append((pv, pf, piece, _closest(v[own], np.arange(v0, v1)[own], pv)))
-    parts = [new[0] if k == d else k for k in range(topology.n_droplets)] + [new[1]]
+    parts = [new[0] if k == d else k for k in range(topology.n_droplets)] + new[1:]
     x_new, top, drops, maps = _assembled(x, topology, droplets, parts)
     event = {"kind": "split", "id": drop.id, "ids": [p[2].id for p in new], "volume": drop.volume,
              "volumes": [p[2].volume for p in new], "mesh_volume": meshes.signed_volume(v, f),
              "mesh_volumes": [float(p[2]) for p in remeshed_pieces], "neck_radius": neck.radius,
-             "vertices": [len(p[0]) for p in new]}
+             "vertices": [len(p[0]) for p in new], "dropped_volume": drop.volume * (1 - sum(p.volume() for p in kept) / total)}
     return x_new, top, drops, maps, event

@@ -8,7 +8,7 @@ the surface velocity is u = ∇_s φ + q n. One step (symplectic Euler, one BEM 
     φ = U·x + φ' per droplet (U = ∮φn dA / V, its translation);  q = U·n + DtN_x(φ');
     u = U + ∇_s φ' + DtN_x(φ') n          (a rigid translation exact on any mesh)
     x ← x + dt u, then each droplet's volume is restored exactly by moving along ∇V (Newton)
-    φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices)
+    φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices; see `follow`)
     φ ← φ + δU·x, bringing each droplet's momentum back to its own (`with_momentum`)
 
 κ_i = ∇A_i·∇V_i/|∇V_i|² (`surface.curvature`): far more even than the cotangent curvature, which
@@ -28,8 +28,15 @@ dissipation μ∮∂_n|u|² dA of that mode, so each mode decays at Lamb's rate 
 translation (l = 1) is not damped. Valid while the drop is near-spherical and underdamped
 (Ohnesorge number small); boundary-layer vorticity is ignored.
 
-`filter` (off by default) relaxes φ towards its neighbour mean by that fraction each step, to
+`filter` (off by default) relaxes φ towards its neighbour mean by that fraction each step (in
+proportion, in a step shorter than the capillary limit, so that it damps as much per unit time), to
 tame the weak spurious growing modes of very long inviscid runs; it damps real short waves too.
+
+`follow` (1 by default) is the fraction of the tangential flow the vertices follow: below 1 they
+slide back against it (w = u − (1 − follow)·u_t, u_t relative to the droplet's translation), φ's
+rate along their path becomes w·u − ½|u|² − p/ρ, and the shape moves just the same. A thread's end
+bulb draws fluid particles out of its neck and crowds them in its rear wall; vertices that follow
+half of that keep the neck resolved.
 """
 import numpy as np
 import scipy.sparse as sp
@@ -341,8 +348,9 @@ class Liquid:
         mass = surface.lumped_mass(x_new, self._faces)
         rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
         phi_new = phi + dt * rate
-        if self.filter > 0:
-            phi_new = (1 - self.filter) * phi_new + self.filter * (self._neighbour_mean @ phi_new)
+        if self.filter > 0:  # `filter` per step at the capillary limit: a shorter step filters less
+            f = self.filter * min(1.0, dt / self.dt)
+            phi_new = (1 - f) * phi_new + f * (self._neighbour_mean @ phi_new)
         phi_new = self.with_momentum(x_new, phi_new, gradients[1])
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
             from ..errors import Diverged
