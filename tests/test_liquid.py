@@ -64,8 +64,9 @@ def test_rayleigh_period_l3_at_642():
 
 @pytest.mark.parametrize("follow", [0.0, 0.5])
 def test_rayleigh_period_with_vertices_off_the_fluid(follow):
-    """Vertices that follow only part of the tangential flow (their φ rate corrected by w·u, the
-    Bernoulli rate along their own path) trace the same drop: Rayleigh's l = 3 period still."""
+    """Vertices that follow only part of the tangential flow slide along the surface and leave the
+    drop's motion alone: Rayleigh's l = 3 period still (the φ correction this takes is O(ε²) here:
+    `test_normal_moving_vertices_carry_the_fluids_potential` is the test of that)."""
     period, T = measured_period(3, 3, follow=follow)
     assert abs(period / T - 1) <= 0.015, period / T - 1
 

@@ -17,13 +17,14 @@ def pinched():
     driver = Driver(p)
     start = meshes.signed_volume(driver.state.x, driver.faces)
     target = driver.scene.droplets[0].volume
-    ratios = []   # (time, droplet count, axis ratio of each drop)
+    ratios = []   # (droplet count, the axis ratios of the two largest drops, by volume)
     while not driver.finished:
         driver.advance(1)
         if driver.state.step % 5 == 0:
             top, x = driver.scene.topology, driver.state.x
-            ratios.append((driver.state.time, top.n_droplets,
-                           [metrics.shape_metrics(*top.droplet_mesh(d, x))["axis_ratio"] for d in range(top.n_droplets)]))
+            m = sorted((metrics.shape_metrics(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)),
+                       key=lambda row: row["volume"])
+            ratios.append((top.n_droplets, [row["axis_ratio"] for row in m[-2:]]))
     return driver, start, target, ratios
 
 
@@ -43,7 +44,6 @@ def test_the_neck_pinches_into_two_drops_that_keep_the_volume(pinched):
 
 def test_the_drops_go_on_oscillating(pinched):
     ratios = pinched[-1]
-    after = [r for t, n, r in ratios if n >= 2]
-    assert len(after) > 10                                         # they were followed for a while (21 looks)
-    big = np.array([sorted(r)[-2:] for r in after])                # the two main drops' axis ratios
+    big = np.array([r for n, r in ratios if n >= 2])             # the two main drops' axis ratios
+    assert len(big) > 10                                           # they were followed for a while (21 looks)
     assert (big.max(0) - big.min(0)).min() > 0.05                  # each one's shape swings

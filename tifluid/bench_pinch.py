@@ -101,7 +101,8 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
     x, top = driver.state.x, driver.scene.topology
     splits = [e for e in driver.events if e["kind"] == "split"]
     mesh_volumes = [meshes.signed_volume(*top.droplet_mesh(d, x)) for d in range(top.n_droplets)]
-    since = [r["axis_ratios"] for r in history if r["drops"] == top.n_droplets]   # the drops after the last split
+    last = max((e["step"] for e in splits), default=None)
+    since = [r["axis_ratios"] for r in history if last is not None and r["step"] > last]   # the drops since the last split
     swings = [(min(a), max(a)) for a in zip(*since)] if since else []
     return dict(around=around, t=driver.state.time, steps=steps, s_per_step=seconds / max(steps, 1),
                 error=error, drops=top.n_droplets, splits=[(e["time"], e["neck_radius"]) for e in splits],

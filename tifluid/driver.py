@@ -12,7 +12,7 @@ from .errors import BadInput, TopologyError
 from .topology import Topology
 
 
-SPLIT_AFTER_MERGE = 20  # steps without looking for necks after a merge (its bridge widens meanwhile) or a split (its caps round off)
+HOLD_STEPS = 20  # steps without looking for necks after a merge (its bridge widens meanwhile) or a split (its caps round off)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
 SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
@@ -88,9 +88,9 @@ class Driver:
             return self.remeshes()
         x_new, topology, droplets, mapping, event = change
         self._necks = {}
-        if event["kind"] == "split":
+        if event["kind"] == "split" and len(event["ids"]) == 2:
             self._parted.add(frozenset(event["ids"]))
-        self._split_from = self.state.step + SPLIT_AFTER_MERGE  # a merge's bridge widens, a split's caps round off
+        self._split_from = self.state.step + HOLD_STEPS  # a merge's bridge widens, a split's caps round off
         source, phi = x.copy(), self.state.phi  # the old surface where the new one lies, and its φ
         if event["kind"] == "merge":  # the two drops were moved together
             for d, offset in zip(sorted(pairs[0]), event.pop("offsets")):
@@ -207,7 +207,7 @@ class Driver:
         self.set_scene(self.scene.with_topology(topology, droplets), state)
         return True
 
-    def _follow_edges(self) -> None:
+    def _reestimate_limit(self) -> None:
         """A liquid's run, timed, ends at `duration` still: its step count estimated again at the
         new mesh's time step."""
         p, liquid = self.preset, self.integrator
@@ -244,7 +244,7 @@ class Driver:
             self.integrator.rebuild(scene, state)
         except BadInput as exc:
             raise TopologyError(f"after a merge, split or remesh at step {state.step}: {exc}", state.step) from None
-        self._follow_edges()
+        self._reestimate_limit()
         self.previous = state.x.copy()
 
     def _droplet_parts(self):

@@ -324,12 +324,13 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
     The cut is a slab target_edge/50 thick whose outline is the neck's own cross-section (the
     manifold3d slice through the neck plane, the piece around the neck point, grown a little), so
     nothing else of the droplet is touched; both sides come out flat-capped and are remeshed, and
-    each cap is relaxed into a dome (the rest of the piece stays): a flat cap's rim, a right angle,
-    would fire a liquid's ring of rim vertices off, as a merge's cusp would.
+    each cap's rim is rounded (umbrella steps within two edges of the cut; the rest of the piece
+    stays): a right angle there would fire a liquid's ring of rim vertices off, as a merge's cusp would.
     The larger piece keeps the droplet's place and id, the other comes last with id max + 1;
     both keep its velocity; their target volumes share its target in proportion to their volumes,
-    so they add up to it exactly. A piece too small for the mesh (a satellite drop under MIN_DROP
-    target edges cubed, a ball of one edge's radius) is let go: the event's `dropped_volume`.
+    so they add up to it exactly, less what was let go: a piece that is no sliver but too small for
+    the mesh (a satellite under MIN_DROP target edges cubed, a ball of one edge's radius), the
+    event's `dropped_volume` (then the event has one id).
     TopologyError if the cut does not make two genus-0 pieces."""
     x = np.asarray(x, np.float64)
     d, drop = neck.droplet, droplets[neck.droplet]
