@@ -12,7 +12,7 @@ from .errors import BadInput, TopologyError
 from .topology import Topology
 
 
-HOLD_STEPS = 20  # steps without looking for necks after a merge (its bridge widens meanwhile) or a split (its caps round off)
+HOLD_STEPS = 20  # steps without looking for necks after a merge (its bridge widens) or a split (its caps round)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
 SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
@@ -174,8 +174,8 @@ class Driver:
     def refines(self) -> bool:
         """`neck_edges` (liquid): every REFINE_EVERY steps, a droplet whose smallest angle fell below
         REMESH_BELOW, or whose edges outgrew their targets (`flow_upkeep.sizing`: neck_edges around
-        a neck) by LONG_EDGE or crowded below SHORT_EDGES of them, is remeshed to those targets; φ and q are interpolated onto the new
-        vertices (the liquid's step then follows the shortest edges)."""
+        a neck) by LONG_EDGE or crowded below SHORT_EDGES of them, is remeshed to those targets; φ
+        and q are interpolated onto the new vertices (the liquid's step then follows the shortest edges)."""
         if self.state.step % REFINE_EVERY:
             return False
         from . import flow_upkeep, surface

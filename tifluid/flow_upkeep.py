@@ -7,8 +7,7 @@
 - `sizing`: a target edge length per vertex that keeps `around` edges to a full turn of the
   surface normal: h = clamp(2π/(around·κ_max), h_min, h_max), κ_max the largest curvature. On a
   thinning neck of radius r that is `around` edges around it; on the sharp collar behind a
-  retracting end bulb (a single ring of the neck rule's mesh there, at 16 around) it is the
-  collar's bend that sets it.
+  retracting end bulb it is the collar's bend that sets it.
 - `graded_remesh`: `remesh_botsch` (one target edge) made to follow such a sizing field along an
   axis. The mesh is mapped by a local scaling h_max/h(s) (s the coordinate along the axis,
   h(s) the smallest target near s, its slope limited): Z = ∫ h_max/h ds along the axis and the

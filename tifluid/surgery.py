@@ -243,7 +243,7 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
 # --- necks and splitting ----------------------------------------------------------------------
 
 MIN_PIECE = 0.005  # a split's smaller piece holds at least this fraction of the volume
-MIN_DROP = 4 * np.pi / 3  # ... and a piece under this many target edges cubed (a ball of one edge's radius) is let go
+MIN_DROP = 4 * np.pi / 3  # a piece under this many target edges cubed (a ball of one edge's radius) is let go
 
 
 @dataclass(frozen=True)
@@ -375,5 +375,6 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
     event = {"kind": "split", "id": drop.id, "ids": [p[2].id for p in new], "volume": drop.volume,
              "volumes": [p[2].volume for p in new], "mesh_volume": meshes.signed_volume(v, f),
              "mesh_volumes": [float(p[2]) for p in remeshed_pieces], "neck_radius": neck.radius,
-             "vertices": [len(p[0]) for p in new], "dropped_volume": drop.volume * (1 - sum(p.volume() for p in kept) / total)}
+             "vertices": [len(p[0]) for p in new],
+             "dropped_volume": drop.volume * (1 - sum(p.volume() for p in kept) / total)}
     return x_new, top, drops, maps, event
