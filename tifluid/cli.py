@@ -184,10 +184,17 @@ def cmd_report(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from . import presets, viewer
+    from . import presets
 
     preset = presets.load(args.preset, args.overrides)
-    return viewer.view(preset, args.out or Path("out"), script=args.script, fps=args.fps, max_frames=args.frames)
+    if args.fps:  # the headless fps table: no window
+        from .view_fps import fps_table
+
+        print(fps_table(preset, frames=args.frames or 200))
+        return 0
+    from . import viewer
+
+    return viewer.view(preset, args.out or Path("out"), script=args.script, max_frames=args.frames)
 
 
 def cmd_bench(args) -> int:

@@ -79,7 +79,7 @@ class Driver:
             before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
             # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
             pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)
-                        and 0 < surgery.section_radius(x, top, n) < 2 * f.split_radius * edge]
+                        and 0 < n.section < 2 * f.split_radius * edge]
             for neck in pinching:  # the first that cuts two drops (not a sliver off a ripple)
                 change = surgery.split(x, top, self.scene.droplets, neck, target_edge=edge)
                 if change is not None:

@@ -109,7 +109,7 @@ def graded_remesh(x, faces, h, iterations: int = 10, slope: float = 0.25):
     return np.ascontiguousarray(v, float), np.ascontiguousarray(g, np.int32)
 
 
-def _closest(old_x, old_faces, new_x):
+def _closest_points(old_x, old_faces, new_x):
     """(face, barycentrics) of each new point's closest point on the old surface."""
     import gpytoolbox
 
@@ -121,7 +121,7 @@ def _closest(old_x, old_faces, new_x):
 def transferred(old_x, old_faces, values, new_x) -> np.ndarray:
     """`values` (per old vertex, (N,) or (N, k)) at the new vertices, interpolated at their closest
     points on the old surface."""
-    face, bary = _closest(old_x, old_faces, new_x)
+    face, bary = _closest_points(old_x, old_faces, new_x)
     corners = np.asarray(values, float)[np.asarray(old_faces)[face]]     # (M, 3) or (M, 3, k)
     return np.einsum("mk,mk...->m...", bary, corners)
 
@@ -135,7 +135,7 @@ def on_smooth_surface(old_x, old_faces, new_x, shape: float = 0.5) -> np.ndarray
     would leave a crease at every old edge, which a finer mesh then resolves as a sharp bend
     (and its curvature sizing refines further, to the smallest edge)."""
     old_x, old_faces = np.asarray(old_x, float), np.asarray(old_faces)
-    face, bary = _closest(old_x, old_faces, new_x)
+    face, bary = _closest_points(old_x, old_faces, new_x)
     corners, normals = old_x[old_faces[face]], meshes.vertex_normals(old_x, old_faces)[old_faces[face]]
     p = np.einsum("mk,mkd->md", bary, corners)
     lift = np.einsum("mkd,mkd->mk", p[:, None] - corners, normals)     # (p − x_k)·n_k

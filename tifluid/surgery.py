@@ -36,7 +36,7 @@ from .meshes import vertex_normals
 from .metrics import solid_moments
 from .topology import Topology
 
-__all__ = ["contacts", "merge", "necks", "section_radius", "split", "Neck", "self_intersections", "closed_surface_problem"]
+__all__ = ["contacts", "merge", "necks", "split", "Neck", "self_intersections", "closed_surface_problem"]
 
 
 # --- meshes <-> manifold3d -------------------------------------------------------------------
@@ -252,6 +252,9 @@ class Neck:
     point: tuple        # a point on the neck's axis
     normal: tuple       # unit, along the neck's axis: the cutting plane's normal
     radius: float       # half the local thickness there
+    section: float      # √(area/π) of the droplet's cross-section in that plane, the piece round the
+                        # point (0 if the plane misses the liquid there): a single vertex's inward ray
+                        # can read a spike or a bad triangle as a thin place, the whole section cannot
 
 
 def necks(x, topology: Topology, min_radius: float) -> list:
@@ -285,8 +288,10 @@ def necks(x, topology: Topology, min_radius: float) -> list:
             i = members[np.argmin(thick[members])]
             centre = v[i] - normals[i] * thick[i] / 2
             candidates = [np.linalg.eigh(n.T @ n)[1][:, 0], *principal]
-            axis = min(candidates, key=lambda a: _section_area(solid, centre, a, thick[i] / 20) or np.inf)
-            out.append(Neck(d, tuple(map(float, centre)), tuple(map(float, axis)), float(thick[i] / 2)))
+            areas = [_section_area(solid, centre, a, thick[i] / 20) for a in candidates]
+            k = int(np.argmin([a or np.inf for a in areas]))
+            out.append(Neck(d, tuple(map(float, centre)), tuple(map(float, candidates[k])), float(thick[i] / 2),
+                            float(np.sqrt(areas[k] / np.pi))))
     return out
 
 
@@ -298,14 +303,6 @@ def _section_area(solid: manifold3d.Manifold, point, normal, size: float) -> flo
     probe = manifold3d.CrossSection.square((size, size), True)
     pieces = [c for c in local.slice(0.0).decompose() if (c ^ probe).area() > 0]
     return float(pieces[0].area()) if pieces else 0.0
-
-
-def section_radius(x, topology: Topology, neck: Neck) -> float:
-    """√(area/π) of the droplet's cross-section through `neck` (its plane, the piece around its
-    point): the neck's radius measured on the whole section, 0 if the plane misses the liquid
-    there. A single vertex's inward ray can read a spike or a bad triangle as a thin place."""
-    v, f = topology.droplet_mesh(neck.droplet, np.asarray(x, np.float64))
-    return float(np.sqrt(_section_area(to_manifold(v, f), neck.point, neck.normal, neck.radius / 10) / np.pi))
 
 
 def _frame(normal) -> np.ndarray:
@@ -348,10 +345,11 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
         return None  # the plane did not sever it: a dent or a fresh cap's spike, not a neck
     if len(pieces) != 2 or any(p.genus() != 0 for p in pieces):
         raise TopologyError(f"droplet {drop.id}: cutting the neck gave {len(pieces)} pieces, not two drops")
-    if min(p.volume() for p in pieces) < MIN_PIECE * sum(p.volume() for p in pieces):
-        return None  # a sliver (a fin or ripple crossing the plane sideways), not a neck between two drops
     total = sum(p.volume() for p in pieces)
+    if min(p.volume() for p in pieces) < MIN_PIECE * total:
+        return None  # a sliver (a fin or ripple crossing the plane sideways), not a neck between two drops
     kept = [p for p in pieces if p.volume() >= MIN_DROP * target_edge**3] or [max(pieces, key=lambda p: p.volume())]
+    kept_share = sum(p.volume() for p in kept) / total
     cut = [from_manifold(p) for p in kept]
     # each old vertex belongs to the piece that kept it (the cut keeps every vertex outside the slab)
     owner = np.argmin([cKDTree(pv).query((v - origin) @ rot.T)[0] for pv, _ in cut], axis=0)
@@ -363,7 +361,7 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
         pv = _relaxed(pv, pf, (np.abs(near[:, 2]) < 2 * target_edge) & (np.hypot(*near[:, :2].T) < reach), 10)
         remeshed_pieces.append((pv, pf, meshes.signed_volume(pv, pf), owner == k))
     remeshed_pieces.sort(key=lambda p: -p[2])
-    mesh_total = sum(p[2] for p in remeshed_pieces) * total / sum(p.volume() for p in kept)  # a let-go piece's share too
+    mesh_total = sum(p[2] for p in remeshed_pieces) / kept_share  # a let-go piece's share too
     v0, v1 = topology.vertex_ranges[d]
     fresh = max(max(topology.ids), max(o.id for o in droplets)) + 1
     new = []
@@ -376,5 +374,5 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
              "volumes": [p[2].volume for p in new], "mesh_volume": meshes.signed_volume(v, f),
              "mesh_volumes": [float(p[2]) for p in remeshed_pieces], "neck_radius": neck.radius,
              "vertices": [len(p[0]) for p in new],
-             "dropped_volume": drop.volume * (1 - sum(p.volume() for p in kept) / total)}
+             "dropped_volume": drop.volume * (1 - kept_share)}
     return x_new, top, drops, maps, event

@@ -428,14 +428,10 @@ class Window:
 # Entry points
 # --------------------------------------------------------------------------------------------
 
-def view(preset: Preset, out: Path = Path("out"), script: Path | None = None, fps: bool = False,
+def view(preset: Preset, out: Path = Path("out"), script: Path | None = None,
          max_frames: int | None = None) -> int:
-    """`tifluid view`: the window (exit code 0 when closed), or with `fps` the headless fps table."""
-    if fps:
-        from .view_fps import fps_table
-
-        print(fps_table(preset, frames=max_frames or 200))
-        return 0
+    """`tifluid view`: the window (exit code 0 when closed); `tifluid view --fps` is
+    `tifluid.view_fps.fps_table`, no window."""
     commands = parse_script(script) if script else None
     check_display()
     viewer = Viewer(preset, out)
