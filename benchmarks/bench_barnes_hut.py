@@ -13,7 +13,7 @@ import time
 import numpy as np
 import trimesh
 
-from tifluid._ti import init, threads, ti
+from tifluid.kernels.runtime import init, threads, ti
 
 SUBDIVISIONS = (4, 5, 6, 7, 8)       # 2562, 10242, 40962, 163842, 655362 vertices
 DIRECT_MAX_N = 200_000               # no direct sum above this (N = 655362 would take ~1 min a call)
@@ -53,8 +53,8 @@ def main(argv=None):
     ap.add_argument("--reps", type=int, default=5, help="timed calls (the direct sum: 2 above 100k)")
     args = ap.parse_args(argv)
     arch = init(args.arch, args.threads)
-    from tifluid.barnes_hut import DEFAULT_THETA, BarnesHutRepulsion
-    from tifluid.model import repulsion_numpy as direct_repulsion_numpy
+    from tifluid.kernels.barnes_hut import DEFAULT_THETA, BarnesHutRepulsion
+    from tifluid.models.paper.constants import repulsion_numpy as direct_repulsion_numpy
 
     theta = DEFAULT_THETA if args.theta is None else args.theta
     subs = SUBDIVISIONS[:-1] if args.quick else SUBDIVISIONS

@@ -1,41 +1,41 @@
-"""Glass (ray-traced) render speed: ms per 300x300 frame, median after warm-up, upload and BVH refit
-included, for the paper's mesh, a 1280-triangle icosphere and a 10k-vertex icosphere.
-
-    python benchmarks/bench_glass.py [--quick] [--size 300] [--ssaa 1] [--backdrop checker]
-
-The rows come from `tifluid.glass.bench_rows` / `tifluid.glass.benchmark` (for `tifluid bench`).
-"""
-import argparse
+"""`tifluid bench`'s glass rows: ms per ray-traced frame at the default settings (adaptive
+anti-aliasing), median after a warm-up, upload and refit included."""
 import os
+import statistics
+import time
 
-from tifluid import glass, meshes
-from tifluid._ti import init, threads
+import numpy as np
 
-CASES = [("octasphere(3)", meshes.octasphere, 3), ("icosphere(3)", meshes.icosphere, 3),
-         ("icosphere(5)", meshes.icosphere, 5)]
+from tifluid.kernels.runtime import threads
+from tifluid.render.camera import Camera
+from tifluid.render.glass import Glass
+
+def benchmark(meshes_, size=300, ssaa=1, repeat=20, warmup=3, adaptive=True, **options) -> list:
+    """ms per glass frame (median after warm-up, upload and refit included) for each (name, vertices, faces),
+    with the defaults a run renders with (adaptive anti-aliasing on). Each frame moves the vertices
+    a little, so the refit does real work."""
+    rows = []
+    for name, v, f in meshes_:
+        v = np.asarray(v, np.float64)
+        frames = [v * (1.0 + 0.03 * np.sin(3.0 * v[:, [2]] + 0.7 * k)) for k in range(8)]
+        camera = Camera.framing(v, margin=1.35)
+        with Glass(size, size, ssaa=ssaa, max_triangles=len(f), adaptive=adaptive) as g:
+            times = []
+            for k in range(warmup + repeat):
+                t0 = time.perf_counter()
+                g.render(frames[k % len(frames)], f, camera, **options)
+                times.append(time.perf_counter() - t0)
+            rows.append({"mesh": name, "vertices": len(v), "triangles": len(f), "size": f"{size}x{size}",
+                         "ssaa": ssaa, "adaptive": adaptive, "refined_share": g.refined_share(),
+                         "ms_per_frame": 1e3 * statistics.median(times[warmup:]),
+                         "bvh_depth": g.depth, "threads": threads(), "load": os.getloadavg()[0]})
+    return rows
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--quick", action="store_true", help="fewer repeats")
-    ap.add_argument("--size", type=int, default=300)
-    ap.add_argument("--ssaa", type=int, default=1, choices=(1, 2, 4))
-    ap.add_argument("--backdrop", default="checker", choices=glass.BACKDROPS[:2])
-    ap.add_argument("--arch", default="cpu", choices=("cpu", "gpu"))
-    args = ap.parse_args()
-    arch = init(args.arch)
+def bench_rows(quick: bool = False) -> list:
+    """The glass rows of `tifluid bench`: the paper's mesh, a 1280-triangle icosphere, a 10k-vertex one."""
+    from tifluid.geometry import meshes
 
-    load = " ".join(f"{x:.2f}" for x in os.getloadavg())
-    print(f"arch={arch} threads={threads()} size={args.size} ssaa={args.ssaa} backdrop={args.backdrop} load={load}")
-    print(f"{'mesh':>14} {'vertices':>9} {'triangles':>10} {'bvh depth':>10} {'ms/frame':>9} {'load':>5}")
-    for name, make, level in CASES:
-        rows = glass.benchmark([(name, *make(level))], size=args.size, ssaa=args.ssaa,
-                               repeat=5 if args.quick else 30, warmup=2 if args.quick else 5,
-                               backdrop=args.backdrop)
-        for r in rows:
-            print(f"{r['mesh']:>14} {r['vertices']:>9} {r['triangles']:>10} {r['bvh_depth']:>10} "
-                  f"{r['ms_per_frame']:>9.1f} {r['load']:>5.2f}")
-
-
-if __name__ == "__main__":
-    main()
+    cases = [("octasphere(3)", *meshes.octasphere(3)), ("icosphere(3)", *meshes.icosphere(3)),
+             ("icosphere(5)", *meshes.icosphere(5))]
+    return benchmark(cases, repeat=5 if quick else 30, warmup=2 if quick else 5)

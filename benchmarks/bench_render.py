@@ -10,9 +10,9 @@ import time
 import numpy as np
 import trimesh
 
-from tifluid._ti import init, threads
-from tifluid.frames import encode_png
-from tifluid.render import Renderer
+from tifluid.kernels.runtime import init, threads
+from tifluid.io.frames import encode_png
+from tifluid.render.raster import Renderer
 
 
 def median_ms(fn, repeat, warmup=3):

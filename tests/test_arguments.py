@@ -5,9 +5,9 @@ import sys
 import numpy as np
 import pytest
 
-from tifluid import meshes
-from tifluid.arguments import check_simulation_args
-from tifluid.errors import BadInput
+from tifluid.geometry import meshes
+from tifluid.config.arguments import check_simulation_args
+from tifluid.core.errors import BadInput
 
 V, F = meshes.octasphere(1)  # 18 vertices, 32 faces, 48 edges
 GOOD = dict(vertices=V, faces=F, kg=1.0, ke=1.0, maxdisp=0.05, box=(8, 8, 8), dtype="f32", arch="cpu",
@@ -70,8 +70,8 @@ def test_good_arguments_come_back_clean():
 
 def test_checks_run_without_taichi():
     code = ("import sys, numpy as np\n"
-            "from tifluid.arguments import check_simulation_args\n"
-            "from tifluid.errors import BadInput\n"
+            "from tifluid.config.arguments import check_simulation_args\n"
+            "from tifluid.core.errors import BadInput\n"
             "try:\n    check_simulation_args(np.zeros((4, 3)), np.zeros((0, 3), int), 1, 1, 0.1)\n"
             "except BadInput as e:\n    print(e)\n"
             "print('taichi' in sys.modules)\n")

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import pytest
 
-from tifluid import presets
-from tifluid.cli import main
-from tifluid.errors import BadInput
+from tifluid.config import presets
+from tifluid.app.cli import main
+from tifluid.core.errors import BadInput
 
 CORPUS = Path(__file__).parent / "bad_inputs"
 BAD_PRESETS = sorted(CORPUS.glob("*.toml"))

@@ -3,12 +3,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from tifluid._ti import init, ti
+from tifluid.kernels.runtime import init, ti
 
 init("cpu")
 
-from tifluid.barnes_hut import BarnesHutRepulsion, _far_field  # noqa: E402
-from tifluid.model import repulsion_numpy as direct_repulsion_numpy  # noqa: E402
+from tifluid.kernels.barnes_hut import BarnesHutRepulsion, _far_field  # noqa: E402
+from tifluid.models.paper.constants import repulsion_numpy as direct_repulsion_numpy  # noqa: E402
 
 KG2 = 0.7
 

@@ -2,12 +2,13 @@
 import numpy as np
 import pytest
 
-from tifluid import _ti, meshes
-from tifluid.errors import BadInput
-from tifluid.topology import Topology
+from tifluid.kernels import runtime
+from tifluid.geometry import meshes
+from tifluid.core.errors import BadInput
+from tifluid.core.topology import Topology
 
-_ti.init("cpu")
-from tifluid import bem  # noqa: E402
+runtime.init("cpu")
+from tifluid.kernels import bem  # noqa: E402
 
 
 def solid_harmonics(x):

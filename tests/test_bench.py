@@ -2,7 +2,7 @@
 every measured figure reaching the printed table (and the README's Markdown table)."""
 import pytest
 
-from tifluid import bench
+from tifluid_bench import bench
 
 RESULT = {  # a measurement as `bench.measure` returns it, with distinctive numbers
     "cpu_count": 2, "load_average": 0.37,

@@ -72,7 +72,8 @@ def test_render_of_a_final_mesh_matches_the_runs_last_frame(short_run, tmp_path)
 
 
 def test_the_script_format_lists_every_script_command():
-    from tifluid import cli, view_script
+    from tifluid.app import cli
+    from tifluid.app import view_script
 
     listed = {line.split()[0] for line in cli.SCRIPT_FORMAT.splitlines() if line.startswith("  ") and line.split()}
     assert set(view_script.COMMANDS) <= listed

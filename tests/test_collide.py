@@ -8,7 +8,8 @@ import json
 import numpy as np
 import pytest
 
-from tifluid import presets, runner
+from tifluid.config import presets
+from tifluid.app import runner
 
 
 @pytest.fixture(scope="module")

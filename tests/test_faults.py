@@ -16,9 +16,9 @@ from pathlib import Path
 import imageio.v3 as iio
 import pytest
 
-from tifluid import fileio
-from tifluid.cli import main
-from tifluid.errors import BadInput
+from tifluid.io import files as fileio
+from tifluid.app.cli import main
+from tifluid.core.errors import BadInput
 
 FAST = ["--set", "mesh.level=2", "--set", "render.width=48", "--set", "render.height=48", "--quiet"]
 LONG = ["--steps", "10000000", "--set", "output.frames=false", "--set", "output.video=false", "--quiet"]
@@ -41,7 +41,7 @@ def whole_files(folder: Path) -> None:
 
 
 class FullDisk:
-    """Stands in for `open` in tifluid.fileio: writing a file whose final name starts with `stem`
+    """Stands in for `open` in tifluid.io.files: writing a file whose final name starts with `stem`
     writes half the bytes, then raises ENOSPC, as a full disk does."""
 
     def __init__(self, stem: str):
@@ -195,7 +195,7 @@ def test_overwrite_and_resume_remove_what_a_killed_run_left(flag, tmp_path, caps
 # One run per folder
 # ---------------------------------------------------------------------------------------------
 
-HOLD = ("import sys; from tifluid import fileio\n"
+HOLD = ("import sys; from tifluid.io import files as fileio\n"
         "with fileio.lock_folder(sys.argv[1]):\n    print('locked', flush=True); sys.stdin.read()\n")
 
 

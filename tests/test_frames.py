@@ -3,8 +3,8 @@ import imageio.v3 as iio
 import numpy as np
 import pytest
 
-from tifluid.errors import BadInput
-from tifluid.frames import FrameWriter, frame_path, read_png
+from tifluid.core.errors import BadInput
+from tifluid.io.frames import FrameWriter, frame_path, read_png
 
 
 def frames(n, h=300, w=300):
@@ -133,7 +133,7 @@ def test_resume_feeds_the_video_from_pngs_on_disk(tmp_path):
 def test_encode_png_round_trips_through_an_independent_decoder():
     import imageio.v3 as iio
 
-    from tifluid.frames import encode_png
+    from tifluid.io.frames import encode_png
 
     rng = np.random.default_rng(3)
     for image in (rng.integers(0, 256, (37, 53, 3), dtype=np.uint8),            # noise: every byte wraps

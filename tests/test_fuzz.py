@@ -13,9 +13,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from tifluid import presets, report
-from tifluid.cli import main
-from tifluid.errors import BadInput
+from tifluid.config import presets
+from tifluid.report import compose as report
+from tifluid.app.cli import main
+from tifluid.core.errors import BadInput
 
 FUZZ = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 KEYS = sorted({f.name for cls in presets.SECTIONS.values() for f in presets.dataclasses.fields(cls)})

@@ -7,9 +7,12 @@ import numpy as np
 import pytest
 
 import tifluid
-from tifluid import glass, glass_scene, meshes, model
-from tifluid.errors import BadInput
-from tifluid.render import SHADINGS, Camera, Renderer, _to_linear, render
+from tifluid.render import glass
+from tifluid.render import glass_scene
+from tifluid.geometry import meshes
+from tifluid.models.paper import constants as model
+from tifluid.core.errors import BadInput
+from tifluid.render.raster import SHADINGS, Camera, Renderer, _to_linear, render
 
 EMPTY = (np.zeros((0, 3)), np.zeros((0, 3), np.int32))
 
@@ -348,7 +351,7 @@ def test_the_bench_measures_what_a_run_renders():
     """`tifluid bench`'s glass rows use the settings a run's frames get: the Renderer's glass
     defaults (adaptive anti-aliasing on), refining the same pixels."""
     v, f = meshes.octasphere(2)
-    from tifluid.bench_glass import benchmark
+    from tifluid_bench.bench_glass import benchmark
 
     (row,) = benchmark([("octasphere(2)", v, f)], size=48, repeat=1, warmup=0)
     with Renderer(48, 48) as r:

@@ -9,9 +9,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tifluid import fileio, meshes, presets
-from tifluid.cli import main
-from tifluid.errors import BadInput
+from tifluid.io import files as fileio
+from tifluid.geometry import meshes
+from tifluid.config import presets
+from tifluid.app.cli import main
+from tifluid.core.errors import BadInput
 
 CORPUS = Path(__file__).parent / "bad_inputs"
 FAST = "[run]\nsteps = 2\n[output]\nframes = false\nvideo = false\n"
@@ -273,7 +275,7 @@ def test_the_console_script_prints_only_the_error_for_an_infinite_coordinate(tmp
 
 
 def test_the_surface_tension_model_refuses_a_mesh_too_large_to_factorise_quickly(tmp_path, capsys):
-    from tifluid.cli import main
+    from tifluid.app.cli import main
 
     out = tmp_path / "big"
     code = main(["run", "tension-paper", "--out", str(out), "--quiet", "--set", "mesh.level=7"])  # 65538 vertices

@@ -6,13 +6,15 @@ symmetrically about it, and half a period is enough (the bench measures whole pe
 import numpy as np
 import pytest
 
-from tifluid import _ti, meshes, surface
-from tifluid.errors import BadInput
-from tifluid.scene import Droplet, Scene, Wall
-from tifluid.topology import Topology
+from tifluid.kernels import runtime
+from tifluid.geometry import meshes
+from tifluid.kernels import surface
+from tifluid.core.errors import BadInput
+from tifluid.core.scene import Droplet, Scene, Wall
+from tifluid.core.topology import Topology
 
-_ti.init("cpu")
-from tifluid.models.liquid import Liquid, equilibrium, lamb_decay_rate, mode_amplitudes, rayleigh_period  # noqa: E402
+runtime.init("cpu")
+from tifluid.models.liquid.flow import Liquid, equilibrium, lamb_decay_rate, mode_amplitudes, rayleigh_period  # noqa: E402
 
 VOLUME = 4 * np.pi / 3
 
@@ -76,7 +78,7 @@ def test_normal_moving_vertices_carry_the_fluids_potential():
     as fluid particles: the two meshes lie on one surface, and φ on them agrees (up to the gauge
     constant) where the Lagrangian φ is interpolated at the other's vertices; the correction w·u − |u|²
     it takes is over 5x what is left (measured 0.18 of it)."""
-    from tifluid import flow_upkeep
+    from tifluid.surgery import flow_upkeep
 
     v, scene = scene_of(3)
     out = {}
@@ -161,7 +163,7 @@ def test_resting_sphere_stays_at_rest(resting):
 
 def test_resting_centre_of_mass_stays(resting):
     x0, state, _, scene = resting
-    from tifluid.models.liquid import centroid
+    from tifluid.models.liquid.flow import centroid
     f = scene.topology.faces
     assert np.linalg.norm(centroid(state.x, f) - centroid(x0, f)) <= 1e-6
 

@@ -2,9 +2,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from tifluid import meshes
-from tifluid.errors import BadInput
-from tifluid.metrics import shape_metrics
+from tifluid.geometry import meshes
+from tifluid.core.errors import BadInput
+from tifluid.geometry.metrics import shape_metrics
 
 GENERATED = {
     "octasphere": lambda: meshes.octasphere(3),

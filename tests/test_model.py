@@ -4,7 +4,8 @@ under the uniform model's bound (checked on the assembled Hessian's largest eige
 import numpy as np
 import pytest
 
-from tifluid import meshes, model
+from tifluid.geometry import meshes
+from tifluid.models.paper import constants as model
 
 
 def net_force(p, edges, w, kg2):

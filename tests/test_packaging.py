@@ -16,7 +16,7 @@ def test_a_built_package_finds_its_presets_not_an_unrelated_presets_folder(tmp_p
     assert sorted(p.name for p in (site / "tifluid" / "presets_data").glob("*.toml")) == shipped
     (site / "presets").mkdir()  # what another package may leave in site-packages
     (site / "presets" / "unrelated.toml").write_text('name = "unrelated"\n')
-    code = ("import tifluid.presets as p; print(p.PRESET_DIR); print(p.resolve_path('paper'));"
+    code = ("import tifluid.config.presets as p; print(p.PRESET_DIR); print(p.resolve_path('paper'));"
             "print(' '.join(x.name for x in p.shipped()))")
     env = dict(os.environ, PYTHONPATH=str(site))
     out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, check=True,
@@ -27,7 +27,7 @@ def test_a_built_package_finds_its_presets_not_an_unrelated_presets_folder(tmp_p
 
 
 def test_the_checkout_uses_its_own_presets_folder():
-    from tifluid import presets
+    from tifluid.config import presets
 
     assert presets.PRESET_DIR == ROOT / "presets"
     assert presets.resolve_path("football") == ROOT / "presets" / "football.toml"

@@ -1,13 +1,15 @@
 """Pinch-off through the Driver (liquid model, neck refinement, split): a liquid dumbbell, the
 `pinch` preset's thread one wavelength long with its ripple reversed (radius 0.5 R at the middle,
-1.5 R at the ends), 12 around, γ = ρ = R = 1. The full thread is `python -m tifluid.bench_pinch pinch`."""
+1.5 R at the ends), 12 around, γ = ρ = R = 1. The full thread is `python -m tifluid_bench.bench_pinch pinch`."""
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from tifluid import bench_pinch, meshes, metrics
-from tifluid.driver import Driver
+from tifluid_bench import bench_pinch
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.sim.driver import Driver
 
 
 @pytest.fixture(scope="module")

@@ -2,9 +2,10 @@
 import numpy as np
 import pytest
 
-from tifluid import presets, runner
-from tifluid.errors import BadInput
-from tifluid.metrics import shape_metrics
+from tifluid.config import presets
+from tifluid.app import runner
+from tifluid.core.errors import BadInput
+from tifluid.geometry.metrics import shape_metrics
 
 SHIPPED = [p.stem for p in presets.shipped()]
 
@@ -26,7 +27,7 @@ def test_presets_are_shipped():
 def test_every_shipped_preset_loads_and_steps(name):
     if "report" in presets.read_toml(presets.resolve_path(name)):
         pytest.skip("a report preset: tests/test_report.py runs it")
-    from tifluid.driver import Driver
+    from tifluid.sim.driver import Driver
 
     driver = Driver(presets.load(name))  # with its own model, droplets and walls
     driver.advance(2)
@@ -82,7 +83,7 @@ def test_bad_values_name_file_key_and_expectation(overrides, words):
 
 
 def test_barnes_hut_reaches_the_same_verdicts_as_direct():
-    from tifluid.report import shape_kind
+    from tifluid.report.compose import shape_kind
 
     for name, kind in (("football", "prolate"), ("icosphere", "round")):
         direct = relax(name, 500, run__dtype='"f64"')

@@ -5,8 +5,9 @@ import trimesh
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from tifluid import meshes, presets
-from tifluid.errors import BadInput
+from tifluid.geometry import meshes
+from tifluid.config import presets
+from tifluid.core.errors import BadInput
 
 toml_scalars = st.one_of(st.booleans(), st.integers(-10**20, 10**20), st.floats(allow_nan=True),
                          st.text(max_size=12))

@@ -1,12 +1,15 @@
 """The capsule mesh, the Rayleigh–Plateau measurement, and the liquid's growth rate against Rayleigh's
-dispersion relation (coarse and short here; `python -m tifluid.bench_pinch` gives the full figures)."""
+dispersion relation (coarse and short here; `python -m tifluid_bench.bench_pinch` gives the full figures)."""
 import numpy as np
 import pytest
 from scipy.integrate import quad
 from scipy.optimize import minimize_scalar
 
-from tifluid import flow_upkeep, meshes, rayleigh_plateau as rp, surface
-from tifluid.surgery import closed_surface_problem
+from tifluid.surgery import flow_upkeep
+from tifluid.geometry import meshes
+from tifluid.models.liquid import rayleigh_plateau as rp
+from tifluid.kernels import surface
+from tifluid.surgery.merge_split import closed_surface_problem
 
 
 @pytest.mark.parametrize("around", [3, 12, 16])

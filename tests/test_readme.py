@@ -1,4 +1,4 @@
-"""The README's claims hold: its shape table (written by `python -m tifluid.docs`) agrees with
+"""The README's claims hold: its shape table (written by `python -m tifluid_bench.docs`) agrees with
 fresh runs of each preset, within the tolerance the README states; the pictures it shows exist;
 the commands it names exist."""
 import re
@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 
-from tifluid import docs
+from tifluid_bench import docs
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text(encoding="utf-8")
@@ -51,4 +51,4 @@ def test_the_prose_claims_match_the_table():
 def test_pictures_and_commands_exist():
     for path in re.findall(r"\]\((docs/[^)]+)\)", README):
         assert (ROOT / path).is_file(), path
-    assert "python -m tifluid.docs" in README and "tifluid bench --markdown" in README
+    assert "python -m tifluid_bench.docs" in README and "tifluid bench --markdown" in README

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 import trimesh
 
-from tifluid.errors import BadInput
-from tifluid.render import SHADINGS, Camera, Renderer, render, render_file, write_png
+from tifluid.core.errors import BadInput
+from tifluid.render.raster import SHADINGS, Camera, Renderer, render, render_file, write_png
 
 MAGENTA = (1.0, 0.0, 1.0)   # a background no lit blue surface can produce
 
@@ -330,7 +330,8 @@ def test_render_file_and_write_png(tmp_path):
 def test_every_shading_is_offered_and_looks_different():
     """The CLI's --shading (listed without importing Taichi) and the preset schema offer exactly
     the renderer's shadings, and each one draws a different image."""
-    from tifluid import cli, presets
+    from tifluid.app import cli
+    from tifluid.config import presets
 
     choices = next(a.choices for p in cli.build_parser()._subparsers._group_actions[0].choices.values()
                    if p.prog.endswith("render") for a in p._actions if a.dest == "shading")

@@ -14,8 +14,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from tifluid import evolver, meshes, report
-from tifluid.errors import BadInput
+from tifluid.io import evolver
+from tifluid.geometry import meshes
+from tifluid.report import compose as report
+from tifluid.core.errors import BadInput
 
 STEPS = 60
 
@@ -441,8 +443,8 @@ def parse_text(text) -> ProbePage:
 
 
 def test_a_diverging_member_is_reported_not_fatal(tmp_path, monkeypatch):
-    from tifluid import solver
-    from tifluid.errors import Diverged
+    from tifluid.kernels import solver
+    from tifluid.core.errors import Diverged
 
     step = solver.Simulation.step
 

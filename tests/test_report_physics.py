@@ -15,7 +15,7 @@ import pytest
 import trimesh
 from scipy.optimize import least_squares
 
-from tifluid import report
+from tifluid.report import compose as report
 
 NU = 0.02  # dimensionless kinematic viscosity: Lamb's l = 2 rate 5ν/R² = 0.1 per unit time
 DIMENSIONLESS = """name = "physics"

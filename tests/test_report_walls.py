@@ -14,7 +14,8 @@ from types import SimpleNamespace
 
 import pytest
 
-from tifluid import report, report_walls
+from tifluid.report import compose as report
+from tifluid.report import walls as report_walls
 
 MEMBERS = ("sessile", "hydrophobic")
 

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from tifluid import presets, runner
-from tifluid.cli import main
+from tifluid.config import presets
+from tifluid.app import runner
+from tifluid.app.cli import main
 
 HERE = Path(__file__).parent
 
@@ -101,7 +102,7 @@ def test_divergence_exits_3_and_keeps_frames(tmp_path, capsys):
 def test_sigint_then_resume_matches_an_uninterrupted_run(tmp_path, monkeypatch, capsys):
     """A real SIGINT, sent by the run to itself at a fixed step (no race with the run's end):
     the step finishes, a checkpoint is written, exit 130; --resume then writes the same files."""
-    from tifluid import solver
+    from tifluid.kernels import solver
 
     preset = str(HERE / "presets/slow.toml")
     whole, cut = tmp_path / "whole", tmp_path / "cut"
@@ -149,7 +150,7 @@ def test_render_command_renders_a_final_mesh(paper_run, tmp_path, capsys):
 
 
 def test_a_failure_mid_run_is_recorded_as_failed(tmp_path, monkeypatch):
-    from tifluid import solver
+    from tifluid.kernels import solver
 
     real_step, calls = solver.Simulation.step, []
 

@@ -5,12 +5,13 @@ import json
 import numpy as np
 import pytest
 
-from tifluid import meshes, presets
-from tifluid.cli import main
-from tifluid.driver import Driver
-from tifluid.metrics import shape_metrics
-from tifluid.state import State
-from tifluid.topology import Topology
+from tifluid.geometry import meshes
+from tifluid.config import presets
+from tifluid.app.cli import main
+from tifluid.sim.driver import Driver
+from tifluid.geometry.metrics import shape_metrics
+from tifluid.core.state import State
+from tifluid.core.topology import Topology
 
 TWO = """
 name = "two"

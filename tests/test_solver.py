@@ -2,7 +2,9 @@
 import numpy as np
 import pytest
 
-from tifluid import Simulation, meshes, model
+from tifluid import Simulation
+from tifluid.geometry import meshes
+from tifluid.models.paper import constants as model
 
 
 def paper_step(pos, edges, kg, ke, maxdisp, box):
@@ -123,7 +125,7 @@ def test_per_edge_stiffness_makes_the_start_force_free():
 
 
 def test_divergence_is_reported_with_its_step():
-    from tifluid.errors import Diverged
+    from tifluid.core.errors import Diverged
 
     v, f = meshes.icosphere(1)
     sim = Simulation(v, f, kg=1e30, ke=1.0, maxdisp=0.1, box=(1e9,) * 3)
@@ -156,12 +158,12 @@ def test_a_closed_simulation_refuses_use_instead_of_crashing():
 
 
 def test_taichi_is_not_restarted_under_live_simulations():
-    from tifluid import _ti
-    from tifluid.errors import BadInput
+    from tifluid.kernels import runtime
+    from tifluid.core.errors import BadInput
 
     v, f = meshes.icosphere(0)
     sim = Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1)
     with pytest.raises(BadInput, match="already runs"):
-        Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1, threads=_ti.threads() + 1)
+        Simulation(v, f, kg=0.1, ke=1.0, maxdisp=0.1, threads=runtime.threads() + 1)
     sim.step()  # still alive
     sim.close()

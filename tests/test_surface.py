@@ -1,9 +1,11 @@
-"""tifluid.surface against numpy finite differences, numpy transcriptions and the sphere."""
+"""tifluid.kernels.surface against numpy finite differences, numpy transcriptions and the sphere."""
 import numpy as np
 import pytest
 
-from tifluid import meshes, metrics, surface
-from tifluid.topology import Topology
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.kernels import surface
+from tifluid.core.topology import Topology
 
 
 def _bumpy(subdivisions=1, seed=0):

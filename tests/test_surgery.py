@@ -1,18 +1,19 @@
 """Topology surgery: contacts, merging, self-intersection, necks and splitting.
 
-References do not come from tifluid.surgery: analytic gaps and volumes, trimesh's watertightness
+References do not come from tifluid.surgery.merge_split: analytic gaps and volumes, trimesh's watertightness
 and winding checks, V - E + F counted here, a brute-force winding-number inside test."""
 import manifold3d as M
 import numpy as np
 import pytest
 import trimesh
 
-from tifluid import meshes, surgery
-from tifluid.errors import Diverged, TopologyError
-from tifluid.intersect import crossing_pairs, self_intersections
-from tifluid.scene import Droplet
-from tifluid.state import State
-from tifluid.topology import Topology
+from tifluid.geometry import meshes
+from tifluid.surgery import merge_split as surgery
+from tifluid.core.errors import Diverged, TopologyError
+from tifluid.geometry.intersect import crossing_pairs, self_intersections
+from tifluid.core.scene import Droplet
+from tifluid.core.state import State
+from tifluid.core.topology import Topology
 
 SPHERE_V, SPHERE_F = meshes.icosphere(3)
 EDGE = float(meshes.edge_lengths(SPHERE_V, SPHERE_F).mean())   # about 0.15 at radius 1

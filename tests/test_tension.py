@@ -2,12 +2,14 @@
 import numpy as np
 import pytest
 
-from tifluid import evolver, meshes, metrics
-from tifluid.models.tension import SurfaceTension
-from tifluid.scene import Droplet, Scene
-from tifluid.state import State
-from tifluid.topology import Topology
-from tifluid.upkeep import Upkeep
+from tifluid.io import evolver
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.models.tension.minimiser import SurfaceTension
+from tifluid.core.scene import Droplet, Scene
+from tifluid.core.state import State
+from tifluid.core.topology import Topology
+from tifluid.surgery.upkeep import Upkeep
 
 
 def _blob():

@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 
-from tifluid.cli import main
+from tifluid.app.cli import main
 
 QUIET = ["--quiet", "--set", "output.frames=false", "--set", "output.video=false"]
 

@@ -1,7 +1,10 @@
 """Mesh upkeep: tangential smoothing keeps the shape; remeshing keeps it and refines a rim."""
 import numpy as np
 
-from tifluid import meshes, metrics, surface, upkeep
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.kernels import surface
+from tifluid.surgery import upkeep
 
 
 def test_tangential_smoothing_improves_angles_and_keeps_the_sphere():

@@ -4,9 +4,9 @@ import json
 
 import numpy as np
 
-from tifluid import presets
-from tifluid.cli import main
-from tifluid.viewer import Viewer
+from tifluid.config import presets
+from tifluid.app.cli import main
+from tifluid.app.viewer import Viewer
 
 SMALL = ["mesh.subdivisions=2", "render.width=48", "render.height=48", "output.video=false"]
 

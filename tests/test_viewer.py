@@ -13,8 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tifluid import cli, presets, viewer
-from tifluid.errors import BadInput
+from tifluid.app import cli
+from tifluid.config import presets
+from tifluid.app import viewer
+from tifluid.core.errors import BadInput
 
 VIEW = [sys.executable, "-m", "tifluid", "view"]
 needs_xvfb = pytest.mark.skipif(shutil.which("Xvfb") is None, reason="Xvfb is not installed (apt-get install xvfb)")

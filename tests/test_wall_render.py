@@ -1,12 +1,13 @@
-"""Walls in frames (tifluid.walls_render): the checker where a numpy ray-plane computation says the
+"""Walls in frames (tifluid.render.walls): the checker where a numpy ray-plane computation says the
 plane projects, the drop in front of it where it is in front, and in glass a drop of ior 1 that
 leaves the wall exactly as it is, while ior 1.33 refracts it without adding light."""
 import numpy as np
 import pytest
 
-from tifluid import meshes, walls_render
-from tifluid.errors import BadInput
-from tifluid.render import Camera, Renderer
+from tifluid.geometry import meshes
+from tifluid.render import walls as walls_render
+from tifluid.core.errors import BadInput
+from tifluid.render.raster import Camera, Renderer
 
 W, H = 64, 56
 EMPTY = (np.zeros((0, 3)), np.zeros((0, 3), np.int32))

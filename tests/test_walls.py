@@ -7,13 +7,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tifluid import contact, evolver, meshes
-from tifluid.errors import BadInput
-from tifluid.models.tension import SurfaceTension
-from tifluid.models.wetting import Wetting
-from tifluid.scene import Droplet, Scene, Wall
-from tifluid.state import State
-from tifluid.topology import Topology
+from tifluid.geometry import contact
+from tifluid.io import evolver
+from tifluid.geometry import meshes
+from tifluid.core.errors import BadInput
+from tifluid.models.tension.minimiser import SurfaceTension
+from tifluid.models.tension.wetting import Wetting
+from tifluid.core.scene import Droplet, Scene, Wall
+from tifluid.core.state import State
+from tifluid.core.topology import Topology
 
 V = 2 * np.pi / 3  # R = 1 at 90°
 ANGLES = (30, 60, 90, 120, 150)

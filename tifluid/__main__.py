@@ -1,3 +1,3 @@
-from .cli import console
+from tifluid.app.cli import console
 
 console()

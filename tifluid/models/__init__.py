@@ -1,7 +1,7 @@
 """Physical models, one file each. A model file provides an integrator class:
 
-    integrator = Model(scene, dtype=..., **its own parameters)   # built by tifluid.build
-    integrator.step(state)        # advance `state` (tifluid.state.State) by one step, in place
+    integrator = Model(scene, dtype=..., **its own parameters)   # built by tifluid.sim.build
+    integrator.step(state)        # advance `state` (tifluid.core.state.State) by one step, in place
     integrator.rebuild(scene, state)   # the scene's topology changed (remesh, merge, split)
     integrator.load(state)        # optional: go on from another state on the same topology (a
                                   # reset, a poke, a checkpoint); without it the driver rebuilds

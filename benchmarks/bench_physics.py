@@ -1,0 +1,76 @@
+"""`tifluid bench`'s rows for the physical models, each measured side by side in one run:
+
+- surface tension: the whole `tifluid run` against Surface Evolver on the same fixed-topology
+  problem (tifluid_bench.bench_tension);
+- liquid: ms per step at 642 and 2562 vertices, DtN errors on the unit sphere, Rayleigh periods
+  (tifluid_bench.bench_liquid);
+- merging: a merge at rest, as a whole `tifluid run merge`.
+"""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+
+def measure(quick: bool, log) -> dict:
+    from tifluid_bench import bench_liquid
+    from tifluid_bench import bench_tension
+
+    out: dict = {}
+    log("surface tension vs Surface Evolver")
+    out["tension"] = bench_tension.bench(sizes=(2562,) if quick else (2562, 10242), out=_Quiet())
+    log("liquid: ms per step, DtN, Rayleigh")
+    out["liquid_steps"] = [bench_liquid.step_ms(n) for n in (642, 2562)]
+    out["dtn"] = [bench_liquid.dtn_errors(n) for n in ((642,) if quick else (642, 2562))]
+    out["rayleigh"] = [bench_liquid.rayleigh(642, l) for l in (2, 3)]
+    log("merge at rest, whole run")
+    out["merge_run_s"] = _run_s("merge")
+    return out
+
+
+def _run_s(preset: str) -> dict:
+    with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
+        t0 = time.perf_counter()
+        subprocess.run([sys.executable, "-m", "tifluid", "run", preset, "--out", str(Path(tmp) / "r"), "--quiet",
+                        "--set", "output.frames=false", "--set", "output.video=false"],
+                       check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        seconds = time.perf_counter() - t0
+        record = json.loads((Path(tmp) / "r" / "run.json").read_text())
+    return {"seconds": seconds, "steps": record["step"], "status": record["status"]}
+
+
+class _Quiet:
+    def write(self, _text):
+        pass
+
+    def flush(self):
+        pass
+
+
+def lines(result: dict) -> list:
+    """(what, figure) rows for the table and the README."""
+    rows = []
+    for r in result.get("tension", ()):
+        evolver = ", ".join(f"{k} {'%.1f s' % t if t else '> 120 s'}" for k, t in r["evolver_s"].items())
+        rows.append((f"surface tension, ellipsoid 1:1:2, {r['vertices']} vertices: whole `tifluid run` vs Evolver",
+                     f"{r['tifluid_s']:.2f} s ({r['steps']} Newton steps) vs {evolver}: {r['ratio']}"))
+    for r in result.get("liquid_steps", ()):
+        rows.append((f"liquid step, {r['vertices']} vertices",
+                     f"{r['ms_per_step']:.1f} ms best, {r['ms_mean']:.1f} ms mean "
+                     f"({r['ms_assembly']:.1f} ms BEM assembly, {r['gmres_iterations']} GMRES iterations)"))
+    for r in result.get("dtn", ()):
+        errors = " / ".join(f"{100 * r[f'error_l{l}']:.2f}" for l in (1, 2, 3, 4))
+        rows.append((f"DtN error on the unit sphere, l = 1..4, {r['vertices']} vertices", f"{errors} %"))
+    for r in result.get("rayleigh", ()):
+        rows.append((f"Rayleigh period l = {r['l']}, {r['vertices']} vertices, ε = 0.03",
+                     f"{100 * r['period_error']:+.2f} % (energy drift {100 * r['energy_drift_end']:.2f} % of the "
+                     f"oscillation energy, volume {r['volume_drift']:.0e})"))
+    if "merge_run_s" in result:
+        m = result["merge_run_s"]
+        rows.append(("`merge` preset end to end (two drops unite and round, no frames)",
+                     f"{m['seconds']:.2f} s, {m['steps']} steps, {m['status']}"))
+    return rows

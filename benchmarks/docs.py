@@ -1,0 +1,121 @@
+"""`python -m tifluid_bench.docs`: the README's pictures and shape table, regenerated from runs.
+
+Writes into docs/ (or the folder given): `paper-first.png` and `paper-last.png` (the paper
+preset's first and last frames, as `tifluid run presets/paper.toml` renders them), `presets.png`
+(the final frame of every shipped run preset, side by side, labelled in the README's order) and
+`glass.png` (the paper's final drop ray-traced as water in front of the checker), one labelled
+contact sheet per physics group (`tension.png`, `walls.png`, `liquid.png`: see PHYSICS); then
+prints the README's shape table (Markdown) on stdout. `tests/test_readme.py` reruns that table.
+"""
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+
+from tifluid.io import frames
+from tifluid.geometry import metrics
+from tifluid.config import presets
+from tifluid.app import runner
+from tifluid.sim.driver import Driver
+from tifluid.report.pages import contact_sheet
+
+SHOWN = ("paper", "icosphere", "football", "football-fixed", "cube", "ellipsoid")
+# The physics presets, one frame each: the statics converged, the liquids at a telling moment,
+# which becomes their run.duration (Rayleigh periods of the 2 cm ball: l = 2 0.74 s, l = 3 0.39 s)
+PHYSICS = {
+    "tension.png": [(n,) for n in ("tension-football", "tension-paper", "tension-cube", "tension-ellipsoid",
+                                        "tension-blob", "merge", "merge-unequal")],
+    "walls.png": [(n,) for n in ("sessile", "hydrophilic", "hydrophobic", "box")],
+    "liquid.png": [("wobble", 0.37),  # half a period: squashed the other way
+                   ("wobble-l3", 0.195),  # half a period: the pear turned over
+                   ("squeeze", 0.185),  # a quarter period: the squeeze at its deepest
+                   ("wobble-viscous", 0.37),  # as wobble, smaller
+                   ("collide", 0.16, "render.azimuth=90"),  # side on, coalescing: the bridge between them widening
+                   ("pinch", 0.015)],  # end bulbs, necks thinning (they break at about 20 ms)
+}
+TILE = 200  # pixels, each side
+TABLE_HEAD = "| preset | steps | pole ratio | sphericity | radius dev. | V/V0 |"
+
+
+def relaxed(name: str):
+    """(preset, start vertices, final vertices, faces) after the preset's own steps."""
+    preset = presets.load(name)
+    vertices, faces = runner.build_mesh(preset)
+    sim = runner.build_simulation(preset, vertices, faces)
+    try:
+        sim.step(preset.run.steps)
+        return preset, vertices, sim.vertices.copy(), faces
+    finally:
+        sim.close()
+
+
+def shape_row(name: str, start, final, faces, steps: int) -> dict:
+    m0, m = metrics.shape_metrics(start, faces), metrics.shape_metrics(final, faces)
+    return {"preset": name, "steps": steps, "pole_ratio": m["pole_ratio"], "sphericity": m["sphericity"],
+            "radius_deviation": m["radius_deviation"], "volume_ratio": m["volume"] / m0["volume"]}
+
+
+def shape_table(rows) -> str:
+    lines = [TABLE_HEAD, "|---|---|---|---|---|---|"]
+    lines += [f"| `{r['preset']}` | {r['steps']} | {r['pole_ratio']:.3f} | {r['sphericity']:.4f} | "
+              f"{r['radius_deviation']:.3f} | {r['volume_ratio']:.3f} |" for r in rows]
+    return "\n".join(lines)
+
+
+def picture(preset, vertices, faces, camera_vertices, **style):
+    from tifluid.render import raster as render
+
+    r = preset.render
+    return render.render(vertices, faces, camera=runner.camera_for(preset, camera_vertices), width=r.width,
+                         height=r.height, ssaa=r.ssaa, **(runner.render_style(preset) | style))
+
+
+def physics_frame(name: str, duration: float | None = None, *sets: str):
+    """The last frame of `name` stepped to its end (to `duration` simulated seconds if given, with
+    the --set overrides `sets`), walls drawn, labelled with the name and the time."""
+    sets = [f"render.width={TILE}", f"render.height={TILE}", *sets] + ([f"run.duration={duration}"] if duration else [])
+    preset = presets.load(name, sets)
+    driver = Driver(preset)
+    start = driver.state.x.copy()
+    try:
+        while not driver.finished:
+            driver.advance(1)
+        walls = [(w.point, w.normal) for w in driver.scene.walls]
+        image = picture(preset, driver.state.x, driver.faces, start, walls=walls)
+    finally:
+        driver.close()
+    return labelled(image, f"{name}, t = {duration:g} s" if duration else name)
+
+
+def labelled(image, text: str):
+    """The image with `text` in light grey, top left (Pillow's default font)."""
+    from PIL import Image, ImageDraw
+
+    picture_ = Image.fromarray(image)
+    ImageDraw.Draw(picture_).text((6, 4), text, fill=(235, 235, 235))
+    return np.asarray(picture_)
+
+
+def main(out: Path = Path("docs")) -> str:
+    rows, finals = [], []
+    for name in SHOWN:
+        preset, start, final, faces = relaxed(name)
+        rows.append(shape_row(name, start, final, faces, preset.run.steps))
+        if name == "paper":
+            frames.write_png(out / "paper-first.png", picture(preset, start, faces, start))
+            frames.write_png(out / "paper-last.png", picture(preset, final, faces, start))
+            glass = presets.load(name, ['render.shading="glass"'])
+            frames.write_png(out / "glass.png", picture(glass, final, faces, start))
+        finals.append(picture(presets.load(name, [f"render.width={TILE}", f"render.height={TILE}"]), final, faces, start))
+    frames.write_png(out / "presets.png", contact_sheet(finals, columns=len(finals)))
+    for sheet, shown in PHYSICS.items():
+        tiles = [physics_frame(*entry) for entry in shown]
+        frames.write_png(out / sheet, contact_sheet(tiles, columns=min(len(tiles), 4)))
+    return shape_table(rows)
+
+
+if __name__ == "__main__":
+    print(main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("docs")))

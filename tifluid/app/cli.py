@@ -1,0 +1,302 @@
+"""`tifluid` command line: run, render, report, view, bench, presets.
+
+Exit codes: 0 done, 1 a file could not be read or written (a full disk), 2 bad input, 3 diverged,
+130 interrupted (SIGINT or SIGTERM, at any moment, start-up included). Messages and progress go to
+stderr; stdout carries only data (paths written, tables, JSON).
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import threading
+from contextlib import contextmanager
+from pathlib import Path
+
+from tifluid.core.errors import BadInput, TifluidError
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that reports bad arguments as one line and exit code 2, like every other bad input."""
+
+    def error(self, message):
+        exc = BadInput(f"{message} (see `{self.prog} --help`)")
+        exc.prog = self.prog  # printed as "tifluid run: error: ...", one prefix
+        raise exc
+
+
+def _positive(text: str) -> int:
+    if not text.isdigit() or int(text) < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}")
+    return int(text)
+
+
+QUIET = "no progress or status lines on stderr; warnings, errors and the data on stdout stay"
+
+SCRIPT_FORMAT = """\
+script format (--script FILE): one command a line, `#` starts a comment; the commands run at
+the start of a frame, in order, before its step:
+  wait N            let N frames pass (N steps unless paused)
+  key K             as if K were pressed: space r p c w s o escape
+  drag DX DY        as if the mouse dragged DX, DY pixels (y down)
+  wheel N           N wheel notches (positive zooms in)
+  set NAME VALUE    move a slider (sigma, mu, radius; kg, ke, maxdisp in raw mode)
+  screenshot FILE   save the window as the commands above left it (the rest run next frame)
+  state FILE        write the state (step, metrics, constants, camera) as JSON
+  quit
+A script that ends without `quit` leaves the window to the user. Example:
+  wait 50
+  screenshot phong.png
+  key c
+  screenshot next-shading.png
+  quit
+"""
+
+
+def _preset_args(p, out_default="out/<preset name>", quiet=True):
+    p.add_argument("preset", help="a preset file, or the name of a shipped preset (see `tifluid presets`)")
+    p.add_argument("--out", type=Path, help=f"output folder (default {out_default})")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override any preset key, e.g. --set run.steps=50 (repeatable)")
+    if quiet:
+        p.add_argument("--quiet", action="store_true", help=QUIET)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from tifluid import __version__
+
+    parser = _Parser(prog="tifluid", description="Liquids in zero gravity: a droplet shaped by surface tension.")
+    parser.add_argument("--version", action="version", version=f"tifluid {__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("run", help="simulate a preset and write run.json, metrics.csv, final.ply, frames/, video.mp4")
+    _preset_args(p)
+    p.add_argument("--steps", type=_positive, help="number of steps (same as --set run.steps=N)")
+    p.add_argument("--overwrite", action="store_true", help="replace what an earlier run left in --out")
+    p.add_argument("--resume", action="store_true", help="continue an interrupted run from its checkpoint")
+
+    p = sub.add_parser("render", help="render one mesh file (e.g. a run's final.ply) to a PNG")
+    p.add_argument("mesh", type=Path)
+    p.add_argument("--out", type=Path, required=True, help="the PNG to write")
+    p.add_argument("--preset", help="take [render] settings from this preset")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="render.KEY=VALUE")
+    p.add_argument("--shading", choices=("flat", "gouraud", "phong", "glass"))  # render.SHADINGS, without importing Taichi
+    p.add_argument("--wireframe", action="store_true")
+    p.add_argument("--width", type=int)
+    p.add_argument("--height", type=int)
+    p.add_argument("--ssaa", type=int, choices=(1, 2, 4))
+
+    p = sub.add_parser("report", help="run presets side by side; write report.html, report.md, report.json")
+    p.add_argument("presets", nargs="*", help="presets or report presets (default: compare-topology)")
+    p.add_argument("--out", type=Path, default=Path("out/report"), help="output folder (default out/report)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a key in every member, e.g. --set run.steps=100")
+    p.add_argument("--overwrite", action="store_true", help="replace what an earlier report left in --out")
+    p.add_argument("--quiet", action="store_true", help=QUIET)
+
+    p = sub.add_parser("view", help="a live window (X11): tune a droplet, save it as a preset for `tifluid run`",
+                       epilog=SCRIPT_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+    _preset_args(p, out_default="out", quiet=False)
+    p.add_argument("--script", type=Path, help="play the commands in this file (format below)")
+    p.add_argument("--fps", action="store_true",
+                   help="no window: print frames per second of step + render for the preset and icospheres 4, 5")
+    p.add_argument("--frames", type=_positive, metavar="N", help="stop after N frames (with --fps: frames per measurement)")
+
+    p = sub.add_parser("bench", help="measure simulation, Barnes-Hut, threads, raster and end-to-end speed")
+    p.add_argument("--quick", action="store_true", help="small sizes only (about 5 minutes on 2 cores, 4 of them Surface Evolver racing, capped at 120 s a run)")
+    p.add_argument("--json", type=Path, help="also write every figure to this JSON file")
+    p.add_argument("--out", type=Path, help="write bench.json into this folder")
+    p.add_argument("--markdown", action="store_true", help="print the README's speed table as Markdown")
+    p.add_argument("--quiet", action="store_true", help=QUIET)
+
+    sub.add_parser("presets", help="list the shipped presets")
+    return parser
+
+
+def cmd_run(args) -> int:
+    from tifluid.config import presets
+    from tifluid.app import runner
+
+    # --steps N: N steps, and the cap of a run by duration or to convergence
+    overrides = list(args.overrides) + ([f"run.steps={args.steps}", f"run.max_steps={args.steps}"]
+                                        if args.steps is not None else [])
+    preset = presets.load(args.preset, overrides)
+    out = args.out or Path("out") / preset.name
+    result = runner.run(preset, out, overwrite=args.overwrite, resume=args.resume,
+                        progress=not args.quiet, argv=sys.argv)
+    messages = {"done": f"done: {result.steps} steps", "unconverged": f"unconverged after {result.steps} steps",
+                "diverged": f"{result.message}; frames and metrics so far are kept",
+                "interrupted": f"interrupted at step {result.steps}; continue with --resume"}
+    if result.status not in ("done", "unconverged") or not args.quiet:  # unconverged has warned already
+        print(f"tifluid: {messages[result.status]} -> {out}", file=sys.stderr)
+    print(out)
+    return result.exit_code
+
+
+def cmd_render(args) -> int:
+    from tifluid.geometry import meshes
+    from tifluid.config import presets
+    from tifluid.render import raster as render
+    from tifluid.app import runner
+
+    overrides = [o if o.startswith("render.") else f"render.{o}" for o in args.overrides]
+    for key in ("shading", "width", "height", "ssaa"):
+        if getattr(args, key) is not None:
+            overrides.append(f"render.{key}={getattr(args, key)!r}".replace("'", '"'))
+    if args.wireframe:
+        overrides.append("render.wireframe=true")
+    run_json = args.mesh.parent / "run.json"
+    if args.preset:
+        preset = presets.load(args.preset, overrides)
+    elif run_json.is_file():  # a run's final.ply: its preset, and its camera (framed on the start)
+        preset = presets.from_dict(presets.merge(_run_preset(run_json), presets.parse_overrides(overrides)),
+                                   source=str(run_json))
+    else:
+        preset = presets.from_dict(presets.merge({}, presets.parse_overrides(overrides)), source="--set")
+    vertices, faces = meshes.load(args.mesh)
+    framed_on = runner.build_mesh(preset)[0] if run_json.is_file() and not args.preset else vertices
+    r = preset.render
+    image = render.render(vertices, faces, camera=runner.camera_for(preset, framed_on), width=r.width,
+                          height=r.height, ssaa=r.ssaa, **runner.render_style(preset))
+    render.write_png(args.out, image)
+    print(args.out)
+    return 0
+
+
+def _run_preset(run_json: Path) -> dict:
+    """The resolved preset a run recorded in its run.json, as preset data (its mesh keys only)."""
+    import json
+
+    from tifluid.config.presets import MESH_KINDS
+
+    try:
+        data = json.loads(run_json.read_text(encoding="utf-8"))["preset"]
+        mesh = data["mesh"]
+        data["mesh"] = {k: v for k, v in mesh.items() if k in ("kind", "radius", "perturb", *MESH_KINDS[mesh["kind"]])}
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise BadInput(f"{run_json}: cannot read the run's preset ({exc}); pass --preset") from None
+    return data
+
+
+def cmd_report(args) -> int:
+    from tifluid.report import compose as report
+
+    print(report.make_report(args.presets, args.out, args.overrides, progress=not args.quiet,
+                             overwrite=args.overwrite))
+    return 0
+
+
+def cmd_view(args) -> int:
+    from tifluid.config import presets
+
+    preset = presets.load(args.preset, args.overrides)
+    if args.fps:  # the headless fps table: no window
+        from tifluid.app.view_fps import fps_table
+
+        print(fps_table(preset, frames=args.frames or 200))
+        return 0
+    from tifluid.app import viewer
+
+    return viewer.view(preset, args.out or Path("out"), script=args.script, max_frames=args.frames)
+
+
+def cmd_bench(args) -> int:
+    from tifluid_bench import bench
+
+    json_path = args.json or (args.out / "bench.json" if args.out else None)
+    if args.markdown:
+        print(bench.markdown(quick=args.quick, json_path=json_path, quiet=args.quiet))
+    else:
+        print(bench.run(quick=args.quick, json_path=json_path, quiet=args.quiet))
+    return 0
+
+
+def cmd_presets(args) -> int:
+    from tifluid.config import presets
+
+    for path in presets.shipped():
+        data = presets.read_toml(path)
+        kind = "report" if "report" in data else "run"
+        lines = str(data.get("description", "")).splitlines() or [""]
+        print(f"{path.stem:<18} {kind:<7} {lines[0]}")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "view": cmd_view, "bench": cmd_bench,
+            "presets": cmd_presets}
+
+
+def _interrupt(signum, frame):
+    """SIGINT and SIGTERM: KeyboardInterrupt (exit 130, one line), but never inside an import.
+
+    A library that imports its optional parts under `except BaseException` (trimesh does) would
+    swallow the interrupt or turn it into an ImportError; during an import the signal is sent
+    again 50 ms later instead. A run's step loop installs its own handlers (runner.stop_on_signals).
+    """
+    while frame is not None:
+        if frame.f_code.co_filename.startswith("<frozen importlib"):
+            retry = threading.Timer(0.05, os.kill, (os.getpid(), signum))
+            retry.daemon = True
+            retry.start()
+            return
+        frame = frame.f_back
+    raise KeyboardInterrupt
+
+
+@contextmanager
+def _signals_interrupt():
+    if threading.current_thread() is not threading.main_thread():  # only the main thread sets handlers
+        yield
+        return
+    old = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, handler in old.items():
+            signal.signal(s, handler)
+
+
+def main(argv=None) -> int:
+    with _signals_interrupt():  # first: Taichi, numpy and trimesh take a second or two to import
+        return _main(argv)
+
+
+def _main(argv) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        return COMMANDS[args.command](args)
+    except TifluidError as exc:
+        print(f"{getattr(exc, 'prog', 'tifluid')}: error: {exc}", file=sys.stderr)
+        return exc.exit_code
+    except BrokenPipeError:  # `tifluid presets | head`: the reader left; nothing to say
+        sys.stderr.close()
+        return 0
+    except OSError as exc:  # a file that cannot be written or read (a full disk, no permission): exit 1
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"tifluid: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("tifluid: interrupted", file=sys.stderr)
+        return 130
+
+
+def console() -> None:
+    """The `tifluid` command: main, then a quick exit. Every file is written and closed and every
+    thread joined when main returns, so the interpreter's teardown (module by module, then
+    Taichi's and LLVM's destructors: ~60 ms) has nothing left to do. Taichi shuts down first, as
+    at a normal exit, so its kernel cache is written back."""
+    code = main()
+    started = sys.modules.get("tifluid.kernels.runtime")  # `tifluid presets` never loads Taichi: nothing to shut down
+    if started:
+        started.shut_down()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed pipe or stream: nothing more can reach it
+            pass
+    os._exit(code)
+
+
+if __name__ == "__main__":
+    console()

@@ -1,0 +1,406 @@
+"""From a preset to a run folder: run.json, metrics.csv, final.ply, frames/, video.mp4.
+
+Every file is written whole (temp name, then rename). SIGINT/SIGTERM stop the run at the end
+of the current step with a checkpoint, so `--resume` ends with the same files as an
+uninterrupted run. Nothing is written before the preset and mesh have been validated.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import json
+import os
+import platform
+import signal
+import sys
+import threading
+import time
+from contextlib import contextmanager, suppress
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tifluid import __version__
+from tifluid.kernels import runtime
+from tifluid.sim import build
+from tifluid.sim import checkpoint
+from tifluid.io import files as fileio
+from tifluid.geometry import metrics
+from tifluid.sim.driver import Driver
+from tifluid.core.errors import BadInput, Diverged, Interrupted
+from tifluid.config.presets import Preset
+from tifluid.core.state import State
+
+# The factories live in tifluid.sim.build; these names stay for the viewer, the report and old callers.
+build_mesh, build_simulation, constants = build.build_mesh, build.build_simulation, build.constants
+CHUNK_SECONDS = 0.2  # step in chunks of about this long between looks at signals and outputs
+
+
+def ply_bytes(vertices, faces) -> bytes:
+    """Binary little-endian PLY with float64 coordinates: exact, and byte-identical for equal input."""
+    vertices = np.asarray(vertices, "<f8")
+    faces = np.asarray(faces, "<i4")
+    header = (f"ply\nformat binary_little_endian 1.0\ncomment tifluid {__version__}\n"
+              f"element vertex {len(vertices)}\nproperty double x\nproperty double y\nproperty double z\n"
+              f"element face {len(faces)}\nproperty list uchar int vertex_indices\nend_header\n")
+    face_rows = np.empty(len(faces), dtype=[("n", "u1"), ("v", "<i4", 3)])
+    face_rows["n"], face_rows["v"] = 3, faces
+    return header.encode("ascii") + vertices.tobytes() + face_rows.tobytes()
+
+
+def columns(rows) -> list:
+    """metrics.csv's columns: step, the shape metrics, droplet, then any model columns in first-seen order."""
+    cols = ["step", *metrics.FIELDS, "droplet"]
+    for row in rows:
+        cols += [k for k in row if k not in cols]
+    return cols
+
+
+def metrics_csv(rows) -> str:
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    cols = columns(rows)
+    writer.writerow(cols)
+    for row in rows:
+        writer.writerow([repr(float(v)) if isinstance(v, (float, np.floating)) else ("" if v is None else v)
+                         for v in (row.get(k, row.get("droplet", 0) if k == "droplet" else None) for k in cols)])
+    return buf.getvalue()
+
+
+INTEGER_COLUMNS = ("step", "droplet", "inverted_faces", "droplet_count")
+
+
+def read_metrics_csv(text: str) -> list:
+    return [{k: (int(v) if k in INTEGER_COLUMNS else float(v) if v != "" else None) for k, v in r.items()}
+            for r in csv.DictReader(io.StringIO(text))]
+
+
+def versions() -> dict:
+    from importlib.metadata import version
+
+    return {"tifluid": __version__, "taichi": version("taichi"), "numpy": np.__version__,
+            "trimesh": version("trimesh"), "python": platform.python_version(), "platform": platform.platform()}
+
+
+@contextmanager
+def stop_on_signals(flag: dict):
+    """SIGINT/SIGTERM set flag["signal"] instead of killing the run mid-file, and ask a long step
+    to stop at its next chunk (it then raises Interrupted, the state still at the last whole step)."""
+    def handler(signum, _frame):
+        flag["signal"] = signum
+        runtime.request_stop()
+
+    runtime.clear_stop()
+
+    if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
+        yield
+        return
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+@dataclass
+class RunResult:
+    out: Path
+    status: str  # done | unconverged | diverged | interrupted | failed
+    steps: int  # steps completed
+    rows: list = field(default_factory=list)
+    exit_code: int = 0
+    message: str = ""
+
+
+def prepare_out(out: Path, overwrite: bool, resume: bool) -> None:
+    if out.exists() and not out.is_dir():
+        raise BadInput(f"{out}: exists and is not a folder; expected an output folder")
+    if overwrite or resume:
+        fileio.remove_stale_temps(out)  # left by a killed run; we hold the folder's lock
+    if resume:
+        if not (out / "checkpoint.npz").is_file():
+            raise BadInput(f"{out}: nothing to resume (no checkpoint.npz); run without --resume")
+        return
+    if out.is_dir() and any(p.name != fileio.LOCK_NAME for p in out.iterdir()):
+        if not overwrite:
+            raise BadInput(f"{out}: output folder is not empty; pass --overwrite to replace it or --resume to continue")
+        for name in ("run.json", "metrics.csv", "final.ply", "video.mp4", "video.gif", "checkpoint.npz"):
+            (out / name).unlink(missing_ok=True)
+        for png in (out / "frames").glob("frame_*.png"):
+            png.unlink()
+
+
+def _frame_due(preset: Preset, state: State, frames: int, dt) -> bool:
+    """Relaxations: every frame_every-th step. Models in time (dt): the first step at or after each
+    speed/fps of simulated time, so the video plays at simulated time × speed."""
+    o = preset.output
+    if dt is None:
+        return state.step % o.frame_every == 0
+    return state.time >= (frames + 1) * o.speed / o.fps * (1 - 1e-9)
+
+
+def _next_stop(preset: Preset, step: int, chunk: int, limit: int, dt) -> int:
+    """The next step at which something must happen: a metrics row, a frame, a checkpoint, the end."""
+    if dt is not None:
+        return step + 1  # frames fall due by simulated time: look after every step
+    o, every = preset.output, preset.run.checkpoint_every
+    stops = [limit, step + chunk]
+    for k in (o.metrics_every or o.frame_every, o.frame_every, every):
+        if k:
+            stops.append((step // k + 1) * k)
+    return max(step + 1, min(stops))
+
+
+def run(preset: Preset, out, *, overwrite=False, resume=False, progress=True, argv=None) -> RunResult:
+    """Run a preset into the folder `out`; returns how it ended (it raises only BadInput)."""
+    out = Path(out)
+    started, imports = time.perf_counter(), _since_process_start()
+    scene, state = build.scene(preset)  # validation first: nothing is written for a bad preset
+    if resume and preset.output.video and not preset.output.frames:
+        raise BadInput(f"{preset.source}: [output] frames: --resume rebuilds the video from the frames on disk; "
+                       "expected frames = true")
+    with fileio.lock_folder(out):  # one tifluid run per folder; BadInput naming the holder's pid
+        prepare_out(out, overwrite, resume)
+        driver = Driver(preset, scene, state)
+        # honest times: imports before run(), building the scene and fields, the first step alone (it
+        # compiles or loads the kernels), then steady-state kernel time, metrics, rendering, writing.
+        timings = {"import_s": imports, "setup_s": time.perf_counter() - started}
+        try:
+            return _run(preset, out, driver, resume, progress, argv, started, timings)
+        finally:
+            driver.close()
+
+
+def _since_process_start() -> float | None:
+    """Seconds from this process's start to now (interpreter start and imports), where /proc tells:
+    both numbers count from the boot, to 10 ms."""
+    try:
+        ticks = int(Path("/proc/self/stat").read_text().rsplit(")", 1)[1].split()[19])
+        uptime = float(Path("/proc/uptime").read_text().split()[0])
+        return round(uptime - ticks / os.sysconf("SC_CLK_TCK"), 3)
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunResult:
+    top = driver.scene.topology
+    record = {"status": "running", "step": 0, "steps": driver.limit, "preset": preset.to_dict(),
+              "command": list(argv) if argv else None, "versions": versions(), "arch": runtime.current_arch(),
+              "threads": runtime.threads(), "dtype": preset.run.dtype, "model": preset.forces.model,
+              "mesh": {"vertices": top.n_vertices, "faces": len(top.faces), "edges": len(top.edges),
+                       "droplets": top.n_droplets},
+              "constants": getattr(driver.integrator, "constants", {}) | {"per_edge": preset.forces.per_edge}}
+    book, start = {"rows": driver.rows(), "frames": 0}, driver.state.x  # the camera frames the start
+    if resume:
+        _restore(out, preset, driver, book)
+    frames = _frame_sink(preset, out, start, resume_frames=book["frames"])
+    if frames:  # the walls a drop rests on are drawn in every frame
+        frames.style["walls"] = [(w.point, w.normal) for w in driver.scene.walls]
+    fileio.write_json(out / "run.json", record)
+
+    flag: dict = {}
+    status = "failed"
+    timings.update(first_step_s=None, kernel_s=0.0, metrics_s=0.0, render_s=0.0, checkpoint_s=0.0)
+    bar = progress_bar(progress, driver.limit, driver.state.step)
+    state, every, chunk, limit = driver.state, preset.run.checkpoint_every, 1, driver.limit
+    dt = getattr(driver.integrator, "dt", None) if preset.forces.model == "liquid" else None
+    with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
+        t0 = time.perf_counter()
+        try:
+            while not driver.finished and not flag:
+                first = timings["first_step_s"] is None  # alone: it pays for compiling the kernels
+                stop = state.step + 1 if first else _next_stop(preset, state.step, chunk, limit, dt)
+                before, t = state.step, time.perf_counter()
+                try:
+                    driver.advance(stop - state.step)
+                except Interrupted:  # a signal inside a long step: the state is the last whole step's
+                    state = driver.state
+                    _checkpoint(out, driver, book)
+                    break
+                state, limit = driver.state, driver.limit  # a refined neck shortens the step: more of them
+                elapsed = time.perf_counter() - t
+                if first:
+                    timings["first_step_s"] = elapsed
+                else:
+                    timings["kernel_s"] += elapsed
+                    chunk = max(1, int(CHUNK_SECONDS * (state.step - before) / max(elapsed, 1e-9)))
+                bar.update(state.step - before)
+                frame = _frame_due(preset, state, book["frames"], dt)
+                last = driver.finished
+                t = time.perf_counter()
+                m = preset.output.metrics_every
+                if (state.step % m == 0 if m else frame) or last:
+                    book["rows"] += driver.rows()
+                timings["metrics_s"] += time.perf_counter() - t
+                if frames and frame:
+                    t = time.perf_counter()
+                    frames.add(book["frames"], state.x, driver.faces)
+                    book["frames"] += 1
+                    timings["render_s"] += time.perf_counter() - t
+                if flag or (every and state.step % every == 0 and not last):
+                    t = time.perf_counter()
+                    _checkpoint(out, driver, book)
+                    timings["checkpoint_s"] += time.perf_counter() - t
+            status = "interrupted" if flag else "done"
+            if status == "done" and preset.run.steps is None and not driver.converged:
+                status = "unconverged"
+                print(f"tifluid: warning: not converged within run.max_steps = {limit} steps "
+                      f"(tolerance {preset.run.tolerance:g}); the last state is kept", file=sys.stderr)
+        except Diverged as exc:
+            status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
+        finally:  # every exit, a failure too, finishes the files in flight and says how it ended
+            timings["loop_s"] = time.perf_counter() - t0
+            bar.close()
+            t = time.perf_counter()
+            try:
+                if frames:
+                    frames.close()
+            except BaseException:
+                status = "failed"
+                raise
+            finally:
+                timings["finish_writes_s"] = time.perf_counter() - t
+                _finish(out, driver, book, record, status, timings, started)
+    code = {"done": 0, "unconverged": 0, "diverged": 3, "interrupted": 130}[status]
+    return RunResult(out=out, status=status, steps=driver.state.step, rows=book["rows"], exit_code=code,
+                     message=record.get("message", ""))
+
+
+def _finish(out, driver, book, record, status, timings, started) -> None:
+    """metrics.csv always; final.ply only when done; run.json with the status and timings
+    (status "failed" when a file cannot be written, if run.json itself still can be)."""
+    steps = max(driver.state.step - (timings["first_step_s"] is not None), 1)
+    timings["kernel_ms_per_step"] = 1000 * timings["kernel_s"] / steps  # steady state: the first step apart
+    try:
+        fileio.write_text(out / "metrics.csv", metrics_csv(book["rows"]))
+        if status in ("done", "unconverged"):
+            fileio.write_bytes(out / "final.ply", ply_bytes(driver.state.x, driver.faces))
+            (out / "checkpoint.npz").unlink(missing_ok=True)
+    except OSError:
+        record.update(status="failed", step=driver.state.step, frames=book["frames"], timings=timings)
+        with suppress(OSError):  # the disk may be too full for run.json too; the first error is the one to report
+            fileio.write_json(out / "run.json", record)
+        raise
+    timings["total_s"] = time.perf_counter() - started
+    record.update(status=status, step=driver.state.step, frames=book["frames"], timings=timings,
+                  events=_plain(driver.events))
+    fileio.write_json(out / "run.json", record)
+
+
+def _plain(value):
+    """numpy scalars and arrays inside events as JSON numbers and lists."""
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [_plain(v) for v in value]
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
+    """The whole state (every field), the topology it lives on, and the run's bookkeeping."""
+    checkpoint.save(out / "checkpoint.npz", driver.scene, driver.state, previous=driver.previous,
+                    frames=book["frames"], rows=metrics_csv(book["rows"]), events=json.dumps(_plain(driver.events)))
+
+
+def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
+    """Continue from checkpoint.npz; the preset must be the one the run started with."""
+    try:
+        before = json.loads((out / "run.json").read_text())["preset"]
+    except (OSError, ValueError, KeyError):
+        raise BadInput(f"{out}/run.json: missing or unreadable; cannot --resume") from None
+    if before != preset.to_dict():
+        raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
+    ck = checkpoint.read(out / "checkpoint.npz", max_step=(preset.run.max_steps if driver.duration else driver.limit) - 1)
+    if preset.forces.model == "paper" and ck["topology"].n_vertices != driver.scene.topology.n_vertices:
+        raise BadInput(f"{out / 'checkpoint.npz'}: faces: expected the preset's mesh of "
+                       f"{driver.scene.topology.n_vertices} vertices (the paper's model never remeshes)")
+    if np.array_equal(ck["topology"].faces, driver.scene.topology.faces):
+        driver.load(ck["state"])
+    else:  # remeshed or merged since the start
+        driver.set_scene(driver.scene.with_topology(ck["topology"], ck["droplets"]), ck["state"])
+    try:
+        rows = read_metrics_csv(ck["rows"])
+    except (ValueError, TypeError, KeyError):
+        rows = None
+    if not rows or any(r.get("step") is None or not 0 <= r["step"] <= ck["state"].step for r in rows):
+        raise BadInput(f"{out / 'checkpoint.npz'}: rows: expected metric rows of steps 0..{ck['state'].step}; "
+                       "the file is damaged (start without it)")
+    driver.previous, book["frames"], book["rows"], driver.events = ck["previous"], ck["frames"], rows, ck["events"]
+
+
+class _NoProgress:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None = None):
+    """A tqdm bar on stderr (stdout is for data), or one that does nothing."""
+    if not enabled:
+        return _NoProgress()
+    if not sys.stderr.isatty():  # a log file or CI: a line every 10%, not \r updates
+        from tifluid.app.progress import PlainProgress
+
+        return PlainProgress(total, initial, desc)
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="step", dynamic_ncols=True,
+                leave=False)
+
+
+class _FrameSink:
+    """Renders each frame with one Renderer and hands it to the background FrameWriter."""
+
+    def __init__(self, preset: Preset, out: Path, vertices, resume_frames: int):
+        from tifluid.io import frames
+        from tifluid.render import raster as render
+
+        r, o = preset.render, preset.output
+        self.camera = camera_for(preset, vertices)
+        self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
+        self.style = render_style(preset)
+        self.writer = frames.FrameWriter(out, fps=o.fps, frames=o.frames, video=o.video, gif=o.gif)
+        # A resumed run's video is re-encoded from the frames already on disk.
+        for k in range(resume_frames):
+            self.writer.add(k, frames.read_png(frames.frame_path(out, k)), png=False)
+
+    def add(self, index: int, vertices, faces) -> None:
+        self.writer.add(index, self.renderer.render(vertices, faces, self.camera, **self.style))
+
+    def close(self) -> None:
+        self.writer.close()
+        self.renderer.close()
+
+
+def _frame_sink(preset: Preset, out: Path, vertices, resume_frames: int):
+    o = preset.output
+    return _FrameSink(preset, out, vertices, resume_frames) if (o.frames or o.video or o.gif) else None
+
+
+def render_style(preset: Preset) -> dict:
+    """The keyword arguments of `Renderer.render` that the preset's [render] sets."""
+    r = preset.render
+    style = dict(shading=r.shading, wireframe=r.wireframe, background=tuple(r.background), colour=tuple(r.colour))
+    if r.shading == "glass":
+        env = str(Path(preset.base_dir, r.environment)) if r.environment else None
+        style.update(ior=r.ior, tint=tuple(r.tint), bounces=r.bounces, backdrop=r.backdrop, environment=env)
+    return style
+
+
+def camera_for(preset: Preset, vertices):
+    """The preset's camera: orbit angles and fov from [render]; distance auto-frames the start."""
+    from tifluid.render.raster import Camera
+
+    r = preset.render
+    # margin 1.35: room for the start to bulge (an octasphere's degree-4 vertices move out 18%);
+    # a cap on a wall is framed with the exact cap it settles to as well (it spreads or beads)
+    shown = np.vstack([vertices, *build.settled_caps(preset)])
+    cam = Camera.framing(shown, azimuth=r.azimuth, elevation=r.elevation, fov=r.fov, margin=1.35,
+                         aspect=r.width / r.height)
+    if r.distance is not None:
+        cam.distance = r.distance
+    return cam

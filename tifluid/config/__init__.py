@@ -1,0 +1,1 @@
+"""Configuration: the preset schema, preset loading and overrides, argument checks."""

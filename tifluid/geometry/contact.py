@@ -1,0 +1,109 @@
+"""A drop on a wall, measured: contact angle, cap height, base radius, wetted area.
+
+The contact angle θ is measured inside the liquid, between the wetted wall and the free
+surface. At each contact-line vertex p, with n the wall normal (into the liquid), t the line's
+tangent and m = t × n the in-plane outward normal of the line, the free surface leaves p along
+
+    d(θ) = −cosθ·m + sinθ·n.
+
+`contact_angles` fits the surface around p (its two rings of neighbours) as a quadratic graph
+r = c₁s + c₂w + c₃s² + c₄sw + c₅w² over (s, w) = (along d(θ₀), along t), r along ∂d/∂θ, and
+takes θ = θ₀ + atan c₁; twice, from θ₀ = 90°. The first row of faces alone reads 0.5–3° low
+(the discrete equilibrium sets the secant slope half a row in), so it is not used.
+
+The exact cap of angle θ and volume V (zero gravity) has radius R from
+V = πR³(2 − 3cosθ + cos³θ)/3 (meshes.cap_radius), base radius R·sinθ, height R(1 − cosθ), and
+energy (over γ) A_free − cosθ·A_wet = 2πR²(1 − cosθ) − cosθ·πR²sin²θ.
+"""
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from tifluid.geometry.meshes import cap_radius
+
+
+def cap_energy(theta_deg: float, volume: float) -> float:
+    """(A_free − cosθ·A_wet) of the exact spherical cap."""
+    R, c = cap_radius(theta_deg, volume), np.cos(np.radians(theta_deg))
+    return float(2 * np.pi * R**2 * (1 - c) - c * np.pi * R**2 * (1 - c**2))
+
+
+def _two_rings(faces, n):
+    """(N, N) boolean sparse: i's neighbours and theirs (i itself included)."""
+    f = np.asarray(faces)
+    e = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    A = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
+    A = ((A + A.T + sp.eye(n)) > 0).astype(np.float64)
+    return (A @ A).tocsr()
+
+
+def contact_angles(x, faces, loop, normal, rings=None) -> np.ndarray:
+    """The contact angle in degrees at each vertex of `loop` (a rim of the open mesh, counter-
+    clockwise about the unit wall `normal`), by the local quadratic fit described above."""
+    x = np.asarray(x, np.float64)
+    n = np.asarray(normal, np.float64)
+    rings = _two_rings(faces, len(x)) if rings is None else rings
+    out = np.empty(len(loop))
+    for k, i in enumerate(loop):
+        t = x[loop[(k + 1) % len(loop)]] - x[loop[k - 1]]
+        t -= (t @ n) * n
+        t /= np.linalg.norm(t)
+        m = np.cross(t, n)
+        near = rings.indices[rings.indptr[i]:rings.indptr[i + 1]]
+        delta = x[near[near != i]] - x[i]
+        theta = np.pi / 2
+        for _ in range(2):
+            d = -np.cos(theta) * m + np.sin(theta) * n
+            e = np.sin(theta) * m + np.cos(theta) * n
+            s, w, r = delta @ d, delta @ t, delta @ e
+            c = np.linalg.lstsq(np.stack([s, w, s * s, s * w, w * w], axis=1), r, rcond=None)[0]
+            theta += np.arctan(c[0])
+        out[k] = np.degrees(theta)
+    return out
+
+
+def cap_height(x, point, normal) -> float:
+    """The largest distance of the droplet's vertices from the wall."""
+    return float(((np.asarray(x, np.float64) - point) @ np.asarray(normal, np.float64)).max())
+
+
+def base_radius(x_line) -> float:
+    """The mean distance of the contact line's vertices from their centroid."""
+    p = np.asarray(x_line, np.float64)
+    return float(np.linalg.norm(p - p.mean(axis=0), axis=1).mean())
+
+
+def ideal_energies(wetting, volumes) -> np.ndarray:
+    """Per droplet: the energy over γ of its ideal shape: the exact cap on its one wall, else
+    the sphere of its volume (a drop on several walls too)."""
+    volumes = np.asarray(volumes, np.float64)
+    out = 4 * np.pi * (3 * volumes / (4 * np.pi)) ** (2 / 3)
+    walls_of = {}
+    for c in wetting.contacts:
+        walls_of.setdefault(c.droplet, []).append(c.wall)
+    for d, walls in walls_of.items():
+        if len(walls) == 1:
+            out[d] = cap_energy(wetting.walls[walls[0]].contact_angle, volumes[d])
+    return out
+
+
+def wall_metrics(x, topology, wetting) -> dict:
+    """Per wall k, per droplet lists (NaN where the droplet is not on wall k): wall{k}_wetted_area,
+    wall{k}_contact_angle (mean over the line; _min and _max too), wall{k}_cap_height,
+    wall{k}_base_radius."""
+    x = np.asarray(x, np.float64)
+    D, names = topology.n_droplets, ("wetted_area", "contact_angle", "contact_angle_min",
+                                     "contact_angle_max", "cap_height", "base_radius")
+    out = {f"wall{k}_{name}": [float("nan")] * D for k in range(len(wetting.walls)) for name in names}
+    if not wetting.contacts:
+        return out
+    rings = _two_rings(topology.faces, len(x))
+    for c in wetting.contacts:
+        v0, v1 = topology.vertex_ranges[c.droplet]
+        angles = contact_angles(x, topology.faces, c.loop, c.normal, rings)
+        values = (wetting.wetted_area(x, c), angles.mean(), angles.min(), angles.max(),
+                  cap_height(x[v0:v1], c.point, c.normal), base_radius(x[c.loop]))
+        for name, value in zip(names, values):
+            out[f"wall{c.wall}_{name}"][c.droplet] = float(value)
+    return out

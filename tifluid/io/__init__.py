@@ -1,0 +1,1 @@
+"""Files and formats: atomic writes and folder locks, PNG/MP4 frames, Surface Evolver datafiles."""

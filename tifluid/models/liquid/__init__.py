@@ -1,0 +1,1 @@
+"""The liquid: potential flow on the surface by boundary elements, with its analytic references."""

@@ -1,0 +1,462 @@
+"""`liquid`: an inviscid (or lightly viscous) incompressible drop by potential flow on its surface
+alone, after Da, Hahn, Batty, Wojtan & Grinspun, "Surface-Only Liquids" (SIGGRAPH 2016).
+
+Inside each droplet u = ∇φ with φ harmonic, so the surface values of φ fix everything: the normal
+derivative q = ∂φ/∂n comes from the boundary-element Dirichlet-to-Neumann map (`tifluid.kernels.bem`), and
+the surface velocity is u = ∇_s φ + q n. One step (symplectic Euler, one BEM solve):
+
+    φ = U·x + φ' per droplet (U = ∮φn dA / V, its translation);  q = U·n + DtN_x(φ');
+    u = U + ∇_s φ' + DtN_x(φ') n          (a rigid translation exact on any mesh)
+    x ← x + dt u, then each droplet's volume is restored exactly by moving along ∇V (Newton)
+    φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices; see `follow`)
+    φ ← φ + δU·x, bringing each droplet's momentum back to its own (`with_momentum`)
+
+κ_i = ∇A_i·∇V_i/|∇V_i|² (`surface.curvature`): far more even than the cotangent curvature, which
+drives fake flows. A uniform part of the pressure moves nothing, so each droplet's area-weighted
+mean of the φ rate is removed (a gauge; φ stays bounded). SI units throughout: γ in N/m, ρ in
+kg/m³, ν in m²/s, lengths in m, t in s.
+
+Time step: dt = cfl·√(ρΔx³/(2πγ)), the capillary-wave limit at the mesh's edge length Δx (stable
+at cfl 0.8, blown up at 1.0 in prototyping). Δx is the mean edge of an icosphere with the droplet's
+vertex count and volume, Δx = R·√(8π/(√3 N)), known from the scene alone; each step then shortens
+it where the mesh's short edges crowd or its vertices move fast (`step_dt`).
+
+Viscosity (an approximation): viscous potential flow with a normal-stress correction. The pressure
+gains p_visc = 2μ[2(−Δ_s φ) − 3Hq − H²(φ − φ̄)], H = κ/2 the mean curvature. On a sphere the mode
+φ ∝ r^l Y_l gets p_visc = 2μ(l−1)(2l+1)φ/R², whose work ∮p_visc q dA is exactly the viscous
+dissipation μ∮∂_n|u|² dA of that mode, so each mode decays at Lamb's rate (l−1)(2l+1)ν/R² and
+translation (l = 1) is not damped. Valid while the drop is near-spherical and underdamped
+(Ohnesorge number small); boundary-layer vorticity is ignored.
+
+`filter` (off by default) relaxes φ towards its neighbour mean by that fraction each step (in
+proportion, in a step shorter than the capillary limit, so that it damps as much per unit time), to
+tame the weak spurious growing modes of very long inviscid runs; it damps real short waves too.
+
+`follow` (1 by default) is the fraction of the tangential flow the vertices follow: below 1 they
+slide back against it (w = u − (1 − follow)·u_t, u_t relative to the droplet's translation), φ's
+rate along their path becomes w·u − ½|u|² − p/ρ, and the shape moves just the same. A thread's end
+bulb draws fluid particles out of its neck and crowds them in its rear wall; vertices that follow
+half of that keep the neck resolved.
+"""
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from tifluid.kernels import surface
+from tifluid.kernels.runtime import ti
+from tifluid.kernels.bem import DtN, check_size
+from tifluid.core.errors import BadInput
+from tifluid.core.state import State
+
+PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
+CROWDED = 0.85  # step_dt: the 2nd-percentile edge over the mean below which dt shortens
+MAX_MOVE = 0.25  # dt = "auto": no vertex moves more than this fraction of the shortest edge in a step
+ENERGY_GROWTH = 0.05  # the total energy may grow by this fraction over the run's first step, no more
+DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
+
+
+@ti.func
+def _row3(ti_x: ti.template(), i):
+    return ti.Vector([ti_x[i, 0], ti_x[i, 1], ti_x[i, 2]])
+
+
+@ti.kernel
+def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.types.ndarray(),
+                      faces: ti.types.ndarray(), offsets: ti.types.ndarray(),
+                      vertex_faces: ti.types.ndarray(), project: ti.f64, u: ti.types.ndarray()):
+    """u_i = P_t ∇_s φ + q_i n_i: the tangential part of the area-weighted mean of the incident faces' gradients of the linear
+    φ (∇φ_f = Σ_k φ_k n̂_f × e_k / 2A_f, e_k the edge opposite corner k), n_i the area-weighted normal.
+    A gather over the vertex's faces in a fixed order."""
+    for i in range(x.shape[0]):
+        grad = _row3(x, i) * 0.0
+        normal = grad
+        area = 0.0 * x[i, 0]
+        for k in range(offsets[i], offsets[i + 1]):
+            f = vertex_faces[k]
+            a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+            pa, pb, pc = _row3(x, a), _row3(x, b), _row3(x, c)
+            n2 = (pb - pa).cross(pc - pa)          # 2A n̂
+            grad += 0.5 * n2.normalized().cross(phi[a] * (pc - pb) + phi[b] * (pa - pc) + phi[c] * (pb - pa))
+            normal += n2
+            area += 0.5 * n2.norm()
+        n = normal.normalized()
+        g = grad / area
+        v = g - g.dot(n) * n * project + q[i] * n  # project = 1: the normal part from the DtN alone
+        for d in ti.static(range(3)):
+            u[i, d] = v[d]
+
+
+def legendre(l: int, t):
+    """P_l(t) by the three-term recurrence."""
+    p0, p1 = np.ones_like(t), t
+    if l == 0:
+        return p0
+    for k in range(1, l):
+        p0, p1 = p1, ((2 * k + 1) * t * p1 - k * p0) / (k + 1)
+    return p1
+
+
+def centroid(x, faces) -> np.ndarray:
+    """The volume centroid of one closed mesh."""
+    a, b, c = (np.asarray(x, np.float64)[faces[:, k]] for k in range(3))
+    v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6
+    return (v[:, None] * (a + b + c)).sum(0) / (4 * v.sum())
+
+
+def mode_amplitudes(x, faces, ls=(2, 3), axis=(0.0, 0.0, 1.0)) -> dict:
+    """ε_l of the shape r = R(1 + Σ ε_l P_l(cos θ)) about the volume centroid, θ from `axis`, R the
+    volume radius: the Legendre projection of the radius, taken through the volume moment of the
+    solid harmonic r^l P_l, ε_l = (2l+1)/(4π R^(l+3)) ∫_V r^l P_l dV (equal to first order in ε).
+    It depends on the shape only, not on where the vertices sit on it (a vertex-sampled projection
+    of r moves when vertices slide tangentially). ∫_V f dV = ∮ f x·n dA/(l+3) for f homogeneous of
+    degree l; x·n is constant on a flat triangle and f is integrated by Dunavant's degree-5 rule."""
+    from tifluid.kernels.bem_quadrature import DUNAVANT7
+    x = np.asarray(x, np.float64) - centroid(x, faces)
+    axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+    a, b, c = (x[faces[:, k]] for k in range(3))
+    cross = np.cross(b - a, c - a)                       # 2A n̂
+    height = np.einsum("ij,ij->i", a, cross) / np.linalg.norm(cross, axis=1)   # x·n̂ on the face
+    area = np.linalg.norm(cross, axis=1) / 2
+    volume = (height * area).sum() / 3
+    radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    out = {}
+    for l in ls:
+        integral = np.zeros(len(faces))
+        for l0, l1, l2, w in DUNAVANT7:
+            p = l0 * a + l1 * b + l2 * c
+            r = np.linalg.norm(p, axis=1)
+            integral += w * r**l * legendre(l, p @ axis / r)
+        moment = (height * area * integral).sum() / (l + 3)
+        out[l] = (2 * l + 1) * moment / (4 * np.pi * radius ** (l + 3))
+    return out
+
+
+def equilibrium(x, topology, volumes, tol: float = 1e-12, max_iter: int = 200, tau: float = 0.1) -> np.ndarray:
+    """The liquid's discrete rest shape near `x`: every vertex moved along its normal until the
+    curvature κ_i = ∇A_i·∇V_i/|∇V_i|² is the same at all vertices of a droplet (to `tol` relative),
+    each droplet at its volume. Then φ = 0 stays at rest exactly: the Bernoulli rate is uniform.
+
+    Only κ enters the dynamics, not the tangential part of ∇A, so this is all the liquid needs (the
+    least-area minimiser also moves vertices tangentially, which converges far more slowly). An
+    H¹-smoothed step δ = τR²(M + τR²L)⁻¹ M(κ − κ̄) inward, then the volume put back; converges in
+    10–20 iterations on icospheres, ~40 on a UV sphere."""
+    x = np.array(x, np.float64)
+    droplet = topology.droplet
+    n_d = topology.n_droplets
+    per = lambda a: np.bincount(droplet, a, minlength=n_d)
+    radius = (3 * np.abs(np.asarray(volumes, np.float64)) / (4 * np.pi)) ** (1 / 3)
+    step = tau * radius[droplet] ** 2
+    for _ in range(max_iter):
+        mass = surface.lumped_mass(x, topology.faces)
+        ga, gv = surface.gradients(x, topology)
+        kappa = surface.curvature(ga, gv)
+        mean = per(mass * kappa) / per(mass)
+        dk = kappa - mean[droplet]
+        if np.all(np.abs(dk) <= tol * np.abs(mean[droplet])):
+            break
+        P = sp.diags(mass) + sp.diags(step) @ surface.cotangent_laplacian(x, topology.faces)
+        delta = step * spla.spsolve(P.tocsc(), mass * dk)
+        x = x - delta[:, None] * gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        x = _project_volume(x, topology, volumes)
+    return x
+
+
+def _project_volume(x, topology, volumes) -> np.ndarray:
+    """x moved along ∇V, one multiplier per droplet, until every droplet has its volume (Newton)."""
+    droplet, volumes = topology.droplet, np.asarray(volumes, np.float64)
+    for _ in range(8):
+        _, vol = surface.areas_volumes(x, topology)
+        err = volumes - vol
+        if np.all(np.abs(err) <= 1e-15 * np.abs(volumes)):
+            break
+        _, gv = surface.gradients(x, topology)
+        lam = err / np.bincount(droplet, np.einsum("ij,ij->i", gv, gv), minlength=topology.n_droplets)
+        x = x + lam[droplet, None] * gv
+    return x
+
+
+class Liquid:
+    """The `liquid` integrator (see the module docstring and tifluid.models for the contract).
+
+    surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
+    None for cfl × the capillary limit; filter ∈ [0, 1) (0: off). `rotation` is refused: potential
+    flow carries no vorticity. Walls are refused (free drops only).
+    """
+
+    converged = False
+
+    def __init__(self, scene, dtype=ti.f64, surface_tension=DEFAULTS["surface_tension"],
+                 density=DEFAULTS["density"], viscosity=DEFAULTS["viscosity"], dt=None,
+                 cfl=DEFAULTS["cfl"], filter=0.0, follow=1.0, rotation=None, rtol=1e-10):
+        if rotation is not None and np.any(np.asarray(rotation, float) != 0):
+            raise BadInput("[fluid] rotation: the liquid model is potential flow, which carries no "
+                           "vorticity, so a spinning drop cannot be represented; expected no rotation, "
+                           f"got {rotation}")
+        if scene.walls:
+            raise BadInput(f"[walls]: the liquid model simulates free drops only; expected no walls, "
+                           f"got {len(scene.walls)}")
+        for key, value, low in (("surface_tension", surface_tension, 0.0), ("density", density, 0.0)):
+            if not np.isfinite(value) or value <= low:
+                raise BadInput(f"[fluid] {key}: expected a positive number, got {value}")
+        if not np.isfinite(viscosity) or viscosity < 0:
+            raise BadInput(f"[fluid] viscosity: expected a number >= 0 (m²/s), got {viscosity}")
+        if not 0 < cfl <= 1:
+            raise BadInput(f"[run] cfl: expected a number in (0, 1], got {cfl}")
+        if not 0 <= filter < 1:
+            raise BadInput(f"[fluid] filter: expected a number in [0, 1), got {filter}")
+        self.gamma, self.rho, self.nu = float(surface_tension), float(density), float(viscosity)
+        if not 0 <= follow <= 1:
+            raise BadInput(f"[forces] follow: expected a number in [0, 1], got {follow}")
+        self.cfl, self.filter, self.follow, self.dtype, self.rtol = float(cfl), float(filter), float(follow), dtype, rtol
+        self._given_dt = None if dt is None or dt == "auto" else float(dt)
+        if self._given_dt is not None and not (np.isfinite(self._given_dt) and self._given_dt > 0):
+            raise BadInput(f"[run] dt: expected a positive number of seconds or \"auto\", got {dt}")
+        self.energy0 = None  # the first step's total energy (see _check_energy)
+        self.rebuild(scene, None)
+
+    # ------------------------------------------------------------------ scene and time step
+    def rebuild(self, scene, state) -> None:
+        check_size(scene.topology.n_vertices)
+        self.scene, self.topology = scene, scene.topology
+        self.dtn = DtN(self.topology, self.dtype, rtol=self.rtol)
+        if state is not None and state.extra.get("q") is not None and len(state.extra["q"]) == self.topology.n_vertices:
+            self.dtn.q = np.array(state.extra["q"], np.float64)
+        offsets, vf, _ = self.topology.vertex_faces
+        self._offsets, self._vertex_faces = np.ascontiguousarray(offsets), np.ascontiguousarray(vf)
+        self._faces = np.ascontiguousarray(self.topology.faces)
+        self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
+        self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
+        self.dt = self._given_dt or self.capillary_dt() * self.cfl
+        self._cache = None
+        self._droplet = self.topology.droplet
+        e = self.topology.edges
+        n = self.topology.n_vertices
+        adj = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
+        self._neighbour_mean = sp.diags(1 / np.asarray(adj.sum(1)).ravel()) @ adj
+
+    def load(self, state) -> None:
+        """Go on from another state on this topology (a poke, a reset, a checkpoint, a split's
+        pieces): each droplet's momentum is then the one its φ carries."""
+        self.rebuild(self.scene, state)
+        self.velocities = self.translation(state.x, state.phi)
+        self.energy0 = None  # a poke gives energy: the check starts again
+
+    def capillary_dt(self) -> float:
+        """√(ρΔx³/(2πγ)) with Δx the mean icosphere edge for each droplet's vertex count and volume
+        (the smallest over droplets)."""
+        out = np.inf
+        for (v0, v1), vol in zip(self.topology.vertex_ranges, self.volumes):
+            radius = (3 * abs(vol) / (4 * np.pi)) ** (1 / 3)
+            dx = radius * np.sqrt(8 * np.pi / (np.sqrt(3) * (v1 - v0)))
+            out = min(out, np.sqrt(self.rho * dx**3 / (2 * np.pi * self.gamma)))
+        return float(out)
+
+    # ------------------------------------------------------------------ pieces of a step
+    def _solve(self, x, phi) -> np.ndarray:
+        """q = DtN_x(φ), reused when the same (x, φ) was solved last (metrics, then the step)."""
+        key = (hash(x.tobytes()), hash(phi.tobytes()))
+        if self._cache is None or self._cache[0] != key:
+            self._cache = (key, self.dtn(x, phi))
+        return self._cache[1]
+
+    def flow(self, x, phi):
+        """(q, u) at the vertices, each droplet's translation exact: φ = U·x + φ' with U its
+        `translation`, q = U·n + DtN(φ') and u = U + ∇_s φ' + DtN(φ') n. A rigid translation then
+        moves every vertex at U on any mesh (through the BEM and the vertex-averaged gradients a
+        162-vertex drop's centre drifted 3.5% off its momentum)."""
+        gv = surface.gradients(x, self.topology)[1]
+        U = self.translation(x, phi, gv)[self._droplet]
+        rest = phi - np.einsum("ij,ij->i", x, U)
+        q_rest = self._solve(x, rest)
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        self.q_rest = q_rest  # the DtN's own solution: GMRES starts from it after a rebuild
+        return q_rest + np.einsum("ij,ij->i", n, U), self.velocity(x, rest, q_rest) + U
+
+    def velocity(self, x, phi, q) -> np.ndarray:
+        u = np.empty_like(x)
+        _surface_velocity(x, phi, q, self._faces, self._offsets, self._vertex_faces, PROJECT, u)
+        return u
+
+    def _per_droplet(self, values) -> np.ndarray:
+        return np.bincount(self._droplet, values, minlength=self.topology.n_droplets)
+
+    def project_volume(self, x) -> np.ndarray:
+        return _project_volume(x, self.topology, self.volumes)
+
+    def pressure(self, x, phi, q, gradients=None) -> np.ndarray:
+        """γκ + p_visc at the vertices (Pa); `gradients`: x's (∇A, ∇V) when already known."""
+        ga, gv = surface.gradients(x, self.topology) if gradients is None else gradients
+        kappa = surface.curvature(ga, gv)
+        p = self.gamma * kappa
+        if self.nu > 0:
+            mass = surface.lumped_mass(x, self._faces)
+            phi_r, q_r = self._without_translation(x, phi, q, mass, gv)
+            minus_laplacian = (surface.cotangent_laplacian(x, self._faces) @ phi_r) / mass
+            h = kappa / 2
+            p = p + 2 * self.rho * self.nu * (2 * minus_laplacian - 3 * h * q_r - h * h * phi_r)
+        return p
+
+    def _without_translation(self, x, phi, q, mass, gv):
+        """φ and q less each droplet's l = 0 and l = 1 parts, c + U·x (the mass-weighted least-squares
+        fit) and U·n: uniform pressure and rigid translation, which viscosity must not touch."""
+        phi_r, q_r = phi.copy(), q.copy()
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        for v0, v1 in self.topology.vertex_ranges:
+            basis = np.c_[np.ones(v1 - v0), x[v0:v1]]
+            w = np.sqrt(mass[v0:v1])
+            coef = np.linalg.lstsq(basis * w[:, None], phi[v0:v1] * w, rcond=None)[0]
+            phi_r[v0:v1] -= basis @ coef
+            q_r[v0:v1] -= n[v0:v1] @ coef[1:]
+        return phi_r, q_r
+
+    def step_dt(self, x, u) -> float:
+        """This step's dt (dt = "auto"), from this state alone: the capillary limit, which goes as
+        h^(3/2), shortened once the short edges (their 2nd percentile) fall below CROWDED of the
+        mean (vertices crowding into a retracting end bulb, a refined neck; a fresh mesh has about 0.92, and a
+        wobble's small deformation leaves dt steady, as symplectic Euler wants), and short enough
+        that no vertex moves more than MAX_MOVE of the shortest edge (a fresh merge's neck opens
+        at metres per second)."""
+        if self._given_dt is not None:
+            return self.dt
+        lengths = np.linalg.norm(x[self.topology.edges[:, 0]] - x[self.topology.edges[:, 1]], axis=1)
+        crowding = float(np.percentile(lengths, 2) / lengths.mean()) / CROWDED
+        dt = self.dt * min(1.0, crowding) ** 1.5
+        speed = float(np.sqrt(np.einsum("ij,ij->i", u, u).max()))
+        return min(dt, MAX_MOVE * float(lengths.min()) / speed) if speed > 0 else dt
+
+    def mesh_velocity(self, x, u) -> np.ndarray:
+        """The vertices' velocity w: the fluid's u less (1 − follow) of its tangential part relative
+        to each droplet's translation (follow = 1: the vertices are fluid particles; 0: they move
+        only along the normal and with the drop). The shape moves the same either way."""
+        if self.follow == 1.0:
+            return u
+        gv = surface.gradients(x, self.topology)[1]
+        n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
+        rel = u - self.velocities[self._droplet]
+        tangential = rel - np.einsum("ij,ij->i", rel, n)[:, None] * n
+        return u - (1.0 - self.follow) * tangential
+
+    def step(self, state: State) -> None:
+        x, phi = state.x, state.phi
+        q, u = self.flow(x, phi)
+        w = self.mesh_velocity(x, u)
+        dt = self.step_dt(x, w)
+        x_new = self.project_volume(x + dt * w)
+        gradients = surface.gradients(x_new, self.topology)  # for the pressure and the momentum
+        # Bernoulli along the vertices' own path: dφ/dt = ∂φ/∂t + w·u = w·u − ½|u|² − p/ρ
+        rate = np.einsum("ij,ij->i", w - 0.5 * u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
+        mass = surface.lumped_mass(x_new, self._faces)
+        rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
+        phi_new = phi + dt * rate
+        if self.filter > 0:  # `filter` per step at the capillary limit: a shorter step filters less
+            f = self.filter * min(1.0, dt / self.dt)
+            phi_new = (1 - f) * phi_new + f * (self._neighbour_mean @ phi_new)
+        phi_new = self.with_momentum(x_new, phi_new, gradients[1])
+        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
+            from tifluid.core.errors import Diverged
+            raise Diverged("liquid: non-finite positions or potential", state.step)
+        self._check_energy(x, phi, q, mass, state.step)
+        state.x, state.phi = x_new, phi_new
+        state.extra["q"] = self.q_rest  # DtN(φ'), the non-translating part: the warm start a rebuild takes
+        state.step += 1
+        state.time += dt
+
+    def kinetic_energy(self, phi, q, mass) -> float:
+        """½ρ∮(φ − φ̄)q dA over every droplet, φ̄ its area-weighted mean: a constant in φ moves nothing,
+        but the discrete ∮q dA is not exactly 0, and φ's constant (a drop's start, a merge's two
+        halves) would otherwise leak into the energy."""
+        mean = (self._per_droplet(mass * phi) / self._per_droplet(mass))[self._droplet]
+        return 0.5 * self.rho * float((mass * (phi - mean) * q).sum())
+
+    def translation(self, x, phi, gv=None) -> np.ndarray:
+        """(droplets, 3): each droplet's translation velocity ∮φn dA / V (its momentum over its mass)."""
+        gv = surface.gradients(x, self.topology)[1] if gv is None else gv
+        out = []
+        for v0, v1 in self.topology.vertex_ranges:
+            volume = np.einsum("ij,ij->", x[v0:v1], gv[v0:v1]) / 3    # Euler: Σ x_i·∇V_i = 3V
+            out.append(phi[v0:v1] @ gv[v0:v1] / volume)
+        return np.array(out)
+
+    def with_momentum(self, x, phi, gv=None) -> np.ndarray:
+        """φ + δU·x per droplet, δU bringing its translation back to its droplet's `velocity`:
+        momentum is kept exactly (Σ_i x_i ⊗ ∇V_i = V·I for the discrete volume, so the l = 1 part
+        moves nothing else). Nothing acts between droplets, and a merge or split sets each
+        droplet's velocity from the momenta it joins or shares, so each momentum is a constant
+        that the discrete flow, the filter and the remeshes' transfers drift from."""
+        drift = self.translation(x, phi, gv) - self.velocities
+        return phi - np.einsum("ij,ij->i", x, drift[self._droplet])
+
+    def _check_energy(self, x, phi, q, mass, step) -> None:
+        """Potential flow keeps its total energy (viscosity only takes it away; a merge turns
+        surface energy into motion): one that has grown by ENERGY_GROWTH over the first step's is
+        an instability, a Diverged, not a run that goes on."""
+        kinetic = self.kinetic_energy(phi, q, mass)
+        energy = kinetic + self.gamma * float(surface.areas_volumes(x, self.topology)[0].sum())
+        if self.energy0 is None:
+            self.energy0 = energy
+        elif energy > self.energy0 * (1 + ENERGY_GROWTH):
+            from tifluid.core.errors import Diverged
+            raise Diverged(f"liquid: the total energy grew {energy / self.energy0:.2f}x (unstable: the time step is "
+                           "too long for this mesh, or a merged or split mesh is too coarse)", step + 1)
+
+    # ------------------------------------------------------------------ start and metrics
+    def initial_state(self, x, mode=0, amplitude=0.0, squeeze_mode=0, squeeze_speed=0.0, axis=(0, 0, 1),
+                      relax=True) -> State:
+        """The start: positions `x`, first brought to the discrete equilibrium (`equilibrium`, unless
+        relax=False) at the scene's volumes, then each droplet deformed radially about its centroid by r → r(1 + amplitude·P_mode(cos θ)) and put
+        back to its volume; φ = its translation velocity·x plus an l = `squeeze_mode` potential
+        φ = (s R/l)(r/R)^l P_l(cos θ) whose normal speed at the poles is s = `squeeze_speed` (m/s)."""
+        x = equilibrium(x, self.topology, self.volumes) if relax else np.array(x, np.float64)
+        axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
+        phi = np.zeros(len(x))
+        for d, drop in enumerate(self.scene.droplets):
+            (v0, v1), (f0, f1) = self.topology.vertex_ranges[d], self.topology.face_ranges[d]
+            xd, faces = x[v0:v1], self.topology.faces[f0:f1] - v0
+            c = centroid(xd, faces)
+            rel = xd - c
+            r = np.linalg.norm(rel, axis=1)
+            if mode and amplitude:
+                x[v0:v1] = c + rel * (1 + amplitude * legendre(int(mode), rel @ axis / r))[:, None]
+                rel = x[v0:v1] - c
+                r = np.linalg.norm(rel, axis=1)
+            radius = (3 * drop.volume / (4 * np.pi)) ** (1 / 3)
+            phi[v0:v1] = rel @ np.asarray(drop.velocity, np.float64)
+            if squeeze_mode and squeeze_speed:
+                l = int(squeeze_mode)
+                phi[v0:v1] += squeeze_speed * radius / l * (r / radius) ** l * legendre(l, rel @ axis / r)
+        return State(self.project_volume(x), phi=phi)
+
+    def metrics(self, state: State) -> dict:
+        x, phi = state.x, state.phi
+        q = self.flow(x, phi)[0]
+        mass = surface.lumped_mass(x, self._faces)
+        area, vol = surface.areas_volumes(x, self.topology)
+        kinetic = self.kinetic_energy(phi, q, mass)
+        surface_energy = self.gamma * float(area.sum())
+        _, gv = surface.gradients(x, self.topology)
+        momentum = (phi[:, None] * gv).sum(0)                  # ∮φ n dA / ρ, all droplets
+        com_velocity = momentum / vol.sum()
+        centres = [centroid(*self.topology.droplet_mesh(d, x)) for d in range(self.topology.n_droplets)]
+        f0, f1 = self.topology.face_ranges[0]
+        v0, v1 = self.topology.vertex_ranges[0]
+        modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0)
+        return dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
+                    energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
+                    com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
+                    com_velocity_z=com_velocity[2], **{f"centre_{a}": [c[k] for c in centres] for k, a in enumerate("xyz")},
+                    mode_l2=modes[2], mode_l3=modes[3],
+                    gmres_iterations=self.dtn.iterations)
+
+    def close(self) -> None:
+        self.dtn = None
+        self._cache = None
+
+
+def rayleigh_period(l: int, surface_tension: float, density: float, radius: float) -> float:
+    """2π/ω_l with ω_l² = l(l−1)(l+2)γ/(ρR³)."""
+    return 2 * np.pi / np.sqrt(l * (l - 1) * (l + 2) * surface_tension / (density * radius**3))
+
+
+def lamb_decay_rate(l: int, viscosity: float, radius: float) -> float:
+    """(l−1)(2l+1)ν/R²: the amplitude decay rate of mode l of a weakly viscous drop."""
+    return (l - 1) * (2 * l + 1) * viscosity / radius**2

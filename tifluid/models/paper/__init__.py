@@ -1,0 +1,1 @@
+"""The paper's model: Fruchterman-Reingold relaxation (Somlo), with its constants."""

@@ -1,0 +1,1 @@
+"""Surface tension: least area at fixed volume (statics), with walls at contact angles."""

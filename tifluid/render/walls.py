@@ -1,0 +1,167 @@
+"""Walls in frames: each wall plane drawn as a finite checkered square under the drop, by both renderers.
+
+A wall comes as a plain (point, normal) pair; the normal points into the liquid's side. Per frame,
+`wall_squares` sizes each square from the drop's bounding box projected on the plane: centred under
+the drop, `size` droplet radii from its centre to each side (the radius: half the larger extent of
+the projected box). The checker is fixed to the plane, not to the drop: its cells are a power of two
+near half a radius, its origin the wall's point, its axes `plane_axes`, and the square's centre and
+edges snap to whole cells. A drop that moves or deforms a little does not make the pattern swim.
+
+A wall is seen from its liquid side only (the camera behind it sees through it, like a cutaway of a
+box), and only where it lies on the liquid side of every other wall (a box's walls meet at its edges).
+
+The kernels read the squares from a small block of floats (`wall_block`) that each renderer keeps in
+its uniforms, at an offset of its own: no new fields per frame, the same compiled kernels for any walls.
+`in_front` is the depth test against the drop by sides of the plane, not by depth values: the wall
+hides a drop point only when that point lies behind the plane by more than `bias` (negative: the
+drop wins ties, as the rasteriser wants where the drop sits on the wall; positive: the wall wins, as
+the ray tracer wants where a ray inside the drop meets its base lying on the wall).
+"""
+# No `from __future__ import annotations`: Taichi reads ti.func annotations as live objects.
+
+import math
+
+import numpy as np
+
+from tifluid.kernels.runtime import ti
+from tifluid.render.camera import _to_linear
+from tifluid.core.errors import BadInput
+
+MAX_WALLS = 8
+STRIDE = 15                   # per wall: its point, e1 / cell, e2 / cell, normal (3 each), the square's centre
+                              # (2) and half side (1) in cells from the point
+N_WALL_UNIFORMS = 2 + MAX_WALLS * STRIDE   # then: the wall count and the tie tolerance (world units)
+WALL_SIZE = 3.0               # half side of a square, in droplet radii
+TIE = 1e-4                    # tie tolerance, as a fraction of the droplet radius
+INF = 1e30
+
+WALL_COLOURS = ((0.90, 0.88, 0.83), (0.60, 0.56, 0.50))   # checker cells (display sRGB): even, odd
+WALL_LINEAR = tuple(_to_linear(c) for c in WALL_COLOURS)
+
+WallHit = ti.types.struct(t=ti.f32, k=ti.i32, odd=ti.i32)   # k: the wall (-1: none); odd: the cell's parity
+
+
+def check_walls(walls) -> list:
+    """The walls as (point, unit normal) float arrays; BadInput if not a list of (point, normal) pairs."""
+    if walls is None:
+        return []
+    try:
+        pairs = [(np.asarray(p, np.float64), np.asarray(n, np.float64)) for p, n in walls]
+    except (TypeError, ValueError):
+        raise BadInput(f"walls: expected a list of (point, normal) pairs of 3 numbers, got {walls!r}") from None
+    if len(pairs) > MAX_WALLS:
+        raise BadInput(f"walls: expected at most {MAX_WALLS} walls, got {len(pairs)}")
+    out = []
+    for p, n in pairs:
+        if p.shape != (3,) or n.shape != (3,) or not (np.all(np.isfinite(p)) and np.all(np.isfinite(n))):
+            raise BadInput(f"walls: expected a point and a normal of 3 finite numbers each, got {p!r}, {n!r}")
+        length = float(np.linalg.norm(n))
+        if length == 0:
+            raise BadInput("walls: expected a nonzero normal, got (0, 0, 0)")
+        out.append((p, n / length))
+    return out
+
+
+def plane_axes(normal) -> tuple:
+    """Two unit axes (e1, e2) in the plane, e1 x e2 = normal: e1 is the world axis least along the
+    normal (the first of x, y, z on a tie), less its part along the normal."""
+    n = np.asarray(normal, np.float64)
+    a = np.eye(3)[int(np.argmin(np.abs(n)))]
+    e1 = a - n * (a @ n)
+    e1 /= np.linalg.norm(e1)
+    return e1, np.cross(n, e1)
+
+
+def wall_squares(walls, vertices, size=WALL_SIZE) -> list:
+    """Per wall, its square: dict(point, normal, e1, e2, centre, half, cell, radius), all in world
+    units (half: centre to each side; cell: the checker's; radius: the drop's, as measured). Without
+    vertices the square is centred on the wall's point with a radius of 1."""
+    if isinstance(size, bool) or not isinstance(size, (int, float, np.number)) or not 0 < size < 1e6:
+        raise BadInput(f"wall_size: expected a positive number of droplet radii, got {size!r}")
+    v = np.asarray(vertices, np.float64).reshape(-1, 3)
+    corners = None
+    if len(v):
+        lo, hi = v.min(axis=0), v.max(axis=0)
+        corners = np.array([[(lo, hi)[(k >> m) & 1][m] for m in range(3)] for k in range(8)])
+    squares = []
+    for point, normal in check_walls(walls):
+        e1, e2 = plane_axes(normal)
+        if corners is None:
+            mid, radius = np.zeros(2), 1.0
+        else:
+            uv = (corners - point) @ np.stack([e1, e2], axis=1)     # the box's corners in the plane
+            mid, radius = (uv.min(axis=0) + uv.max(axis=0)) / 2, max(float(np.ptp(uv, axis=0).max()) / 2, 1e-9)
+        cell = 2.0 ** round(math.log2(radius / 2))
+        mid = np.round(mid / cell) * cell
+        squares.append({"point": point, "centre": point + mid[0] * e1 + mid[1] * e2, "e1": e1, "e2": e2, "normal": normal,
+                        "half": math.ceil(size * radius / cell - 1e-9) * cell, "cell": cell, "radius": radius})
+    return squares
+
+
+def wall_block(squares) -> np.ndarray:
+    """The squares as the kernels read them: N_WALL_UNIFORMS float32s."""
+    block = np.zeros(N_WALL_UNIFORMS, np.float32)
+    for k, q in enumerate(squares):
+        mid = [(q["centre"] - q["point"]) @ q["e1"] / q["cell"], (q["centre"] - q["point"]) @ q["e2"] / q["cell"]]
+        block[k * STRIDE:(k + 1) * STRIDE] = np.concatenate(
+            [q["point"], q["e1"] / q["cell"], q["e2"] / q["cell"], q["normal"], mid, [q["half"] / q["cell"]]])
+    block[-2] = len(squares)
+    if squares:
+        scale = max(max(q["radius"], float(np.abs(q["centre"]).max())) for q in squares)
+        block[-1] = TIE * max(q["radius"] for q in squares) + 1e-6 * scale
+    return block
+
+
+# --------------------------------------------------------------------------------------------
+# Kernel side
+# --------------------------------------------------------------------------------------------
+
+@ti.func
+def _vec(u: ti.template(), k):
+    return ti.math.vec3(u[k], u[k + 1], u[k + 2])
+
+
+@ti.func
+def in_front(u: ti.template(), base: ti.template(), o, d, p, has_drop, bias) -> WallHit:
+    """The nearest wall square the ray o + t d (t > 0) meets before the drop point p (if has_drop),
+    seen from its liquid side and inside every other wall; k = -1 if none. The wall hides p only
+    when p is behind its plane by more than `bias` (see the module notes)."""
+    best = WallHit(t=INF, k=-1, odd=0)
+    count = ti.i32(u[base + N_WALL_UNIFORMS - 2])
+    tol = u[base + N_WALL_UNIFORMS - 1]
+    for k in range(count):
+        w = base + k * STRIDE
+        c, n = _vec(u, w), _vec(u, w + 9)
+        towards = d.dot(n)
+        if (o - c).dot(n) > 0 and towards < 0 and (has_drop == 0 or (p - c).dot(n) < bias):
+            t = (c - o).dot(n) / towards
+            q = o + t * d
+            x, y = (q - c).dot(_vec(u, w + 3)), (q - c).dot(_vec(u, w + 6))    # in cells from the point
+            inside = ti.abs(x - u[w + 12]) <= u[w + 14] and ti.abs(y - u[w + 13]) <= u[w + 14]
+            for j in range(count):
+                if j != k and (q - _vec(u, base + j * STRIDE)).dot(_vec(u, base + j * STRIDE + 9)) < -tol:
+                    inside = False
+            if inside and t < best.t:
+                cell = ti.floor(x) + ti.floor(y)
+                best = WallHit(t=t, k=k, odd=ti.i32(cell - 2.0 * ti.floor(cell * 0.5)))
+    return best
+
+
+@ti.func
+def tie(u: ti.template(), base: ti.template()):
+    """The tie tolerance of this frame (world units)."""
+    return u[base + N_WALL_UNIFORMS - 1]
+
+
+@ti.func
+def normal_of(u: ti.template(), base: ti.template(), k):
+    return _vec(u, base + k * STRIDE + 9)
+
+
+@ti.func
+def albedo(hit):
+    """The linear colour of the checker cell hit."""
+    c = ti.math.vec3(*WALL_LINEAR[0])
+    if hit.odd:
+        c = ti.math.vec3(*WALL_LINEAR[1])
+    return c

@@ -1,0 +1,2 @@
+"""The simulation loop: a preset built into a scene, a state and an integrator (build), stepping
+with topology changes (driver), saved and restored whole (checkpoint)."""

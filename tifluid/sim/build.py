@@ -1,0 +1,307 @@
+"""The one place that turns a preset into objects: meshes -> Scene and State -> integrator.
+
+Adding a mesh kind touches GENERATORS (and presets.MESH_KINDS); adding a model touches
+`integrator`. Nothing here writes files.
+"""
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import replace
+
+import numpy as np
+
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.models.paper import constants as model
+from tifluid.core.errors import BadInput
+from tifluid.config.presets import Preset
+from tifluid.core.scene import BoxClamp, Droplet, Scene, Wall
+from tifluid.core.state import State
+from tifluid.core.topology import Topology
+
+GENERATORS = {
+    "octasphere": lambda m: meshes.octasphere(m.level),
+    "icosphere": lambda m: meshes.icosphere(m.subdivisions),
+    "uv_sphere": lambda m: meshes.uv_sphere(m.rings, m.segments),
+    "box": lambda m: meshes.box(m.subdivisions),
+    "ellipsoid": lambda m: meshes.ellipsoid(*m.axes, subdivisions=m.subdivisions),
+    "blob": lambda m: meshes.blob(m.subdivisions),
+    "capsule": lambda m: meshes.capsule(m.radius, m.length * m.radius, m.around, m.wavenumber / m.radius, m.amplitude),
+}
+SIZED = ("capsule",)  # kinds built at their own size: `radius` is theirs, not an equal-volume sphere's
+BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
+BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
+
+
+def droplet_mesh(preset: Preset, spec, index: int = 0):
+    """One droplet's start: generated or loaded, centred, scaled to `radius`, perturbed by the
+    run's seed (+ its index), moved to its `center`. Open meshes rest on the preset's walls."""
+    if spec.kind in ("cap", "bridge"):
+        return _wall_mesh(preset, spec)
+    if spec.kind == "file":
+        path = os.path.join(preset.base_dir, spec.path)
+        vertices, faces = meshes.load(path)
+        _check_memory(len(vertices), path)
+    else:
+        _check_memory(_vertex_count(spec), f"{preset.source}: [mesh]")  # before the generator allocates
+        vertices, faces = GENERATORS[spec.kind](spec)
+    if spec.kind not in SIZED:
+        vertices, faces = meshes.normalised(vertices, faces, spec.radius)
+    if spec.mode and spec.amplitude and preset.forces.model != "liquid":  # the liquid adds it after relaxing
+        vertices = meshes.legendre_mode(vertices, spec.mode, spec.amplitude)
+    if spec.perturb:
+        noise = np.random.default_rng(preset.run.seed + index).normal(size=vertices.shape)
+        vertices = vertices + noise * (spec.perturb * meshes.edge_lengths(vertices, faces).mean())
+    center = getattr(spec, "center", (0.0, 0.0, 0.0))
+    return (vertices + center if any(center) else vertices), faces
+
+
+def _wall_mesh(preset: Preset, spec):
+    """A cap (volume of the hemisphere of `radius`) on wall 0, at its point + `center`; or a bridge,
+    a barrel of the sphere of `radius`'s volume from wall 0 to wall 1 (parallel, facing)."""
+    walls = preset.walls
+    if spec.kind == "cap":
+        if not walls:
+            raise BadInput(f"{preset.source}: [mesh] kind = \"cap\": expected a [[walls]] table to rest on")
+        w = walls[0]
+        v, f = meshes.spherical_cap(w.contact_angle if spec.angle is None else spec.angle,
+                                    2 * np.pi / 3 * spec.radius**3, n_vertices=spec.vertices,
+                                    line_vertices=spec.line_vertices or None)
+        v = v * [(1 + spec.stretch) ** -0.5, (1 + spec.stretch) ** -0.5, 1 + spec.stretch]  # something to settle
+        return meshes.on_plane(v, np.add(w.point, spec.center), w.normal), f
+    if len(walls) < 2 or np.dot(walls[0].normal, walls[1].normal) > -0.999:
+        raise BadInput(f"{preset.source}: [mesh] kind = \"bridge\": expected [[walls]] 0 and 1 parallel and "
+                       "facing each other")
+    height = float(np.dot(np.subtract(walls[1].point, walls[0].point), walls[0].normal))
+    if height <= 0:
+        raise BadInput(f"{preset.source}: [mesh] kind = \"bridge\": wall 1 must lie on wall 0's liquid side")
+    v, f = meshes.tube(1.0, height, rings=spec.rings, segments=spec.segments)
+    v[:, :2] *= (1 + 0.25 * (1 - (2 * v[:, 2:] / height - 1) ** 2))  # a barrel: something to settle from
+    v[:, :2] *= np.sqrt(4 / 3 * np.pi * spec.radius**3 / _closed_volume(v, f))  # the sphere's volume
+    return meshes.on_plane(v, np.add(walls[0].point, spec.center), walls[0].normal), f
+
+
+def settled_caps(preset: Preset) -> list:
+    """For each cap droplet, points of the exact cap it settles to on wall 0 (zero gravity: a
+    spherical cap at the wall's angle, of the start's volume): its rim circle and apex."""
+    out = []
+    for spec in preset.droplet_specs():
+        if spec.kind != "cap" or not preset.walls:
+            continue
+        w, volume = preset.walls[0], 2 * np.pi / 3 * spec.radius**3
+        R, theta = meshes.cap_radius(w.contact_angle, volume), np.radians(w.contact_angle)
+        a = np.linspace(0, 2 * np.pi, 16, endpoint=False)
+        rim = np.stack([R * np.sin(theta) * np.cos(a), R * np.sin(theta) * np.sin(a), 0 * a], axis=1)
+        points = np.vstack([rim, [[0.0, 0.0, R * (1 - np.cos(theta))]]])
+        out.append(meshes.on_plane(points, np.add(w.point, spec.center), w.normal))
+    return out
+
+
+def _closed_volume(v, f) -> float:
+    """The volume an open mesh encloses with the walls: its rims closed by fans to their centroids."""
+    from tifluid.core.topology import Topology
+
+    points, faces = [v], [f]
+    for k, loop in enumerate(Topology.of(f, len(v)).boundary_loops):
+        centre = len(v) + k
+        points.append(v[loop].mean(axis=0, keepdims=True))
+        faces.append(np.stack([np.roll(loop, -1), loop, np.full(len(loop), centre)], axis=1))
+    return abs(meshes.signed_volume(np.vstack(points), np.vstack(faces)))
+
+
+def build_mesh(preset: Preset):
+    """The first droplet's start (the whole scene for a one-droplet preset)."""
+    return droplet_mesh(preset, preset.droplet_specs()[0])
+
+
+def _vertex_count(m) -> int:
+    """Vertices a generator will make, known before it allocates anything."""
+    if m.kind == "octasphere":
+        return 4 * 4**m.level + 2
+    if m.kind in ("icosphere", "ellipsoid", "blob"):
+        return 10 * 4**m.subdivisions + 2
+    if m.kind == "capsule":
+        spacing = 2 * np.pi / m.around * np.sqrt(3) / 2
+        return int(m.around * (m.length / spacing + np.pi / spacing)) + 2
+    if m.kind == "box":
+        return 12 * 4**m.subdivisions // 2 + 2
+    return m.rings * m.segments + 2
+
+
+def _check_memory(n: int, where: str) -> None:
+    try:
+        available = os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return
+    if n * BYTES_PER_VERTEX > available:
+        raise BadInput(f"{where}: a mesh of {n} vertices needs about {n * BYTES_PER_VERTEX / 2**30:.1f} GiB; "
+                       f"{available / 2**30:.1f} GiB are free")
+
+
+def scene(preset: Preset):
+    """(Scene, State) at step 0: every droplet in one Topology, the colliders, the positions."""
+    if preset.run.start:
+        return _saved_scene(preset)
+    specs = preset.droplet_specs()
+    parts = [droplet_mesh(preset, spec, k) for k, spec in enumerate(specs)]
+    topology = Topology.join([(f, len(v)) for v, f in parts])
+    droplets = tuple(Droplet(k, float(metrics.solid_moments(v, f)[0]), tuple(spec.velocity))
+                     for k, ((v, f), spec) in enumerate(zip(parts, specs)))
+    walls = tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle) for w in preset.walls)
+    if walls:  # open drops: their volumes as the model measures them (origin on the wall, plus bases)
+        from tifluid.models.tension.wetting import volumes
+
+        x = np.concatenate([v for v, _ in parts])
+        measured = volumes(Scene(topology, droplets, walls), x)
+        droplets = tuple(replace(d, volume=float(vol)) for d, vol in zip(droplets, measured))
+    colliders = walls
+    if preset.forces.model == "paper":
+        colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
+        _check_fits(preset, parts, colliders[0].half)
+    x = np.concatenate([v for v, _ in parts])
+    return Scene(topology, droplets, colliders), State(x)
+
+
+def _saved_scene(preset: Preset):
+    """The scene and state a `[run] start` file holds (a poked drop saved by the viewer), at step 0."""
+    from tifluid.sim import checkpoint
+
+    saved = checkpoint.read(os.path.join(preset.base_dir, preset.run.start))
+    state = saved["state"]
+    state.step, state.time = 0, 0.0
+    colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),) if preset.forces.model == "paper" else ()
+    return Scene(saved["topology"], saved["droplets"], colliders), state
+
+
+def _check_fits(preset: Preset, parts, half) -> None:
+    """The paper's clamp squashes a droplet that does not fit its box flat: refuse it instead."""
+    for k, (v, _) in enumerate(parts):
+        extent = np.abs(v).max(axis=0)
+        if (extent > half).any():
+            spec = preset.droplet_specs()[k]
+            raise BadInput(f"{preset.source}: [mesh] radius = {spec.radius:g}: droplet {k} reaches "
+                           f"{float(extent.max()):.3g} from the centre, outside the [run] box "
+                           f"{' x '.join(f'{2 * h:g}' for h in half)}; expected a droplet inside the box "
+                           "(a smaller radius or a larger box)")
+
+
+def largest_radius(preset: Preset) -> float:
+    """The largest [mesh] radius whose droplets still fit the paper's box (extent scales with radius)."""
+    specs, half = preset.droplet_specs(), np.asarray(preset.run.box) / 2
+    worst = np.inf
+    for k, spec in enumerate(specs):
+        v, _ = droplet_mesh(preset, spec, k)
+        c = np.asarray(spec.center)
+        worst = min(worst, spec.radius * float(np.min((half - np.abs(c)) / np.maximum(np.abs(v - c).max(axis=0), 1e-12))))
+    return worst
+
+
+def constants(preset: Preset, vertices, faces) -> model.Constants:
+    """kg, ke, maxdisp (and per-edge 1/ke) from the preset's [forces], for one droplet's mesh."""
+    f = preset.forces
+    sigma = model.default_sigma(faces) if f.sigma is None else f.sigma
+    if f.mode == "raw":
+        c = model.Constants(kg=f.kg, ke=f.ke, maxdisp=f.maxdisp)
+    else:
+        c = model.normalised(vertices, faces, sigma=sigma, mu=f.mu)
+    if f.per_edge:
+        w = model.per_edge_inv_ke(vertices, faces, c.kg**2, project=f.per_edge_project)
+        scale = model.stable_scale(vertices, faces, w, sigma)
+        c = model.Constants(kg=c.kg * np.sqrt(scale), ke=c.ke, maxdisp=c.maxdisp, edge_inv_ke=w * scale)
+    return c
+
+
+def scene_constants(preset: Preset, scene_: Scene, state: State) -> model.Constants:
+    """The paper's constants for the whole scene: droplet 0's kg, ke and maxdisp (one set for all);
+    per-edge stiffness is solved droplet by droplet and concatenated."""
+    top = scene_.topology
+    per_droplet = [constants(preset, *top.droplet_mesh(d, state.x)) for d in range(top.n_droplets)]
+    first = per_droplet[0]
+    if first.edge_inv_ke is None or top.n_droplets == 1:
+        return first
+    # meshes.edges sorts (low, high) pairs, and droplets are numbered one after another, so the
+    # scene's edge list is the droplets' edge lists concatenated in order.
+    return model.Constants(first.kg, first.ke, first.maxdisp, np.concatenate([c.edge_inv_ke for c in per_droplet]))
+
+
+PAIRS_PER_SECOND = 4e9  # the direct kernel on this project's 2-core machine, measured generously
+
+
+def _warn_long_step(n: int, kind: str) -> None:
+    seconds = n * n / PAIRS_PER_SECOND
+    if kind == "direct" and seconds > 10:
+        print(f"tifluid: warning: one step of the direct all-pairs repulsion at {n} vertices takes about "
+              f"{seconds:.0f} s here; [forces] repulsion = \"auto\" (Barnes-Hut) is far faster", file=sys.stderr)
+
+
+def repulsion(preset: Preset, n: int) -> str:
+    kind = preset.forces.repulsion
+    return ("barnes-hut" if n >= BARNES_HUT_FROM else "direct") if kind == "auto" else kind
+
+
+def integrator(preset: Preset, scene_: Scene, state: State):
+    """(integrator, start state): the preset's model over `scene_`. Physical models may replace the
+    start (the liquid relaxes it to its discrete equilibrium before adding the shape mode)."""
+    r, f, name = preset.run, preset.forces, preset.forces.model
+    for k, spec in enumerate(preset.droplet_specs()):
+        if any(spec.spin):
+            raise BadInput(f"{preset.source}: [[droplets]] {k} spin: a spinning drop cannot be represented "
+                           f"(potential flow carries no vorticity, and the other models have no inertia); "
+                           f"expected [0, 0, 0], got {spec.spin}")
+        if any(spec.velocity) and name != "liquid":
+            raise BadInput(f"{preset.source}: [[droplets]] {k} velocity: the {name} model has no inertia; "
+                           f"expected [0, 0, 0] (or [forces] model = \"liquid\"), got {spec.velocity}")
+    if name == "paper":
+        from tifluid.models.paper.relaxation import PaperRelaxation
+
+        c = scene_constants(preset, scene_, state)
+        _warn_long_step(len(state.x), repulsion(preset, len(state.x)))
+        return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch, repulsion=repulsion(preset, len(state.x)),
+                               theta=f.theta, threads=r.threads or None), state
+    from tifluid.kernels import runtime
+
+    runtime.init(r.arch, r.threads or None)
+    if name == "surface-tension":
+        from tifluid.models.tension.minimiser import SurfaceTension
+
+        from tifluid.surgery.upkeep import Upkeep
+
+        upkeep = Upkeep.off() if f.upkeep == "off" else Upkeep()  # "remesh": the driver remeshes too
+        return SurfaceTension(scene_, dtype=r.dtype, tolerance=r.tolerance, upkeep=upkeep,
+                              gamma=preset.fluid.surface_tension), state
+    from tifluid.models.liquid.flow import Liquid
+
+    fl, spec = preset.fluid, preset.droplet_specs()[0]
+    liquid = Liquid(scene_, dtype=runtime.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
+                    viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter,
+                    follow=preset.forces.follow)
+    if state.phi is not None:  # a saved state: it is its own start, momentum included
+        liquid.load(state)
+        return liquid, state
+    if spec.kind == "capsule":  # a thread is no rest shape: it starts as built, its perturbation included
+        return liquid, liquid.initial_state(state.x, relax=False)
+    return liquid, liquid.initial_state(state.x, mode=spec.mode, amplitude=spec.amplitude,
+                                        squeeze_mode=fl.squeeze_mode, squeeze_speed=fl.squeeze_speed)
+
+
+def step_limit(preset: Preset, integrator) -> int:
+    """How many steps a run makes: `duration` / dt (liquid), else `steps`, else (steps = "converge")
+    at most max_steps, stopping when the model converges. max_steps caps them all."""
+    r = preset.run
+    if r.duration is not None and hasattr(integrator, "dt"):
+        return min(int(np.ceil(r.duration / integrator.dt - 1e-9)), r.max_steps)
+    return r.max_steps if r.steps is None else r.steps
+
+
+def build_simulation(preset: Preset, vertices=None, faces=None):
+    """A tifluid.Simulation of a one-droplet preset (the public facade), from its start mesh."""
+    from tifluid.kernels.solver import Simulation
+
+    if vertices is None:
+        vertices, faces = build_mesh(preset)
+    c = constants(preset, vertices, faces)
+    r = preset.run
+    return Simulation(vertices, faces, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, box=r.box, dtype=r.dtype,
+                      arch=r.arch, edge_inv_ke=c.edge_inv_ke, repulsion=repulsion(preset, len(vertices)),
+                      theta=preset.forces.theta, threads=r.threads or None)

@@ -1,0 +1,280 @@
+"""Driver: a preset built into a Scene, a State and an integrator, stepping; what `run`,
+`report` and `view` share. It measures per-droplet metric rows, and between steps changes the
+topology when droplets touch (merge) or a liquid neck thins (split). It writes nothing."""
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from tifluid.sim import build
+from tifluid.geometry import meshes
+from tifluid.geometry import metrics
+from tifluid.core.errors import BadInput, TopologyError
+from tifluid.core.topology import Topology
+
+
+HOLD_STEPS = 20  # steps without looking for necks after a merge (its bridge widens) or a split (its caps round)
+REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
+SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
+REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
+LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target (a fresh remesh leaves up to ~1.8)
+SHORT_EDGES = 0.3  # ... or when the short edges (2nd percentile) fall to this fraction of theirs (a fresh one: ~0.45)
+
+
+class Driver:
+    def __init__(self, preset, scene=None, state=None):
+        self.preset = preset
+        if scene is None:
+            scene, state = build.scene(preset)
+        self.integrator, state = build.integrator(preset, scene, state)
+        self.scene, self.state = scene, state
+        self.limit = build.step_limit(preset, self.integrator)  # the run's last step (by time: an estimate)
+        timed = preset.run.duration is not None and hasattr(self.integrator, "dt")
+        self.duration = preset.run.duration if timed else None
+        self.previous = state.x.copy()  # positions at the last recorded row (for max_displacement)
+        self._parts = None
+        self.events: list = []  # merges and splits: step, time, ids, volumes
+        self._necks: dict = {}  # droplet -> thinnest neck radius at the last look
+        self._split_from = 0
+        self._parted: set = set()  # id pairs a split made, still touching along their cut
+        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())  # neck refinement's coarsest edge
+
+    @property
+    def faces(self) -> np.ndarray:
+        return self.scene.topology.faces
+
+    def advance(self, n: int = 1) -> None:
+        """n steps (fewer if a statics model converges first). Raises Diverged."""
+        if getattr(self.integrator, "multi_step", False):
+            self.integrator.step(self.state, n)
+            return
+        for _ in range(n):
+            before = self.state.time
+            self.integrator.step(self.state)
+            self.smooth(self.state.time - before)
+            if self.topology_changes():
+                break  # a new scene: the caller records it before stepping on
+            if self.converged:
+                break
+
+    def topology_changes(self) -> bool:
+        """Merge the first touching pair, else split the first thinning neck (physical models)."""
+        f, top, x = self.preset.forces, self.scene.topology, self.state.x
+        merging = f.merge and f.model != "paper" and top.n_droplets > 1
+        splitting = f.split and f.model == "liquid" and self.state.step >= self._split_from
+        if not (merging or splitting):
+            return self.remeshes()
+        from tifluid.surgery import merge_split as surgery  # manifold3d and gpytoolbox: only when a topology change can happen
+
+        edge, change = float(meshes.edge_lengths(x, top.faces).mean()), None
+        pairs = surgery.contacts(x, top, f.merge_gap * edge) if merging else []
+        # two drops a split just made touch along their cut: not merged again until they part
+        ids = lambda p: frozenset(top.ids[k] for k in p)
+        self._parted &= {ids(p) for p in pairs}
+        pairs = [p for p in pairs if ids(p) not in self._parted]
+        if pairs:
+            change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge,
+                                   seam=SEAM_EDGES if f.model == "liquid" else 0.0)
+        elif splitting:
+            thin = surgery.necks(x, top, f.split_radius * edge)
+            before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
+            # only a neck that is thinning: a fresh merge's bridge is thin too, but it widens
+            pinching = [n for n in thin if n.radius < before.get(n.droplet, 0.0)
+                        and 0 < n.section < 2 * f.split_radius * edge]
+            for neck in pinching:  # the first that cuts two drops (not a sliver off a ripple)
+                change = surgery.split(x, top, self.scene.droplets, neck, target_edge=edge)
+                if change is not None:
+                    break
+        if change is None:
+            return self.remeshes()
+        x_new, topology, droplets, mapping, event = change
+        self._necks = {}
+        if event["kind"] == "split" and len(event["ids"]) == 2:
+            self._parted.add(frozenset(event["ids"]))
+        self._split_from = self.state.step + HOLD_STEPS  # a merge's bridge widens, a split's caps round off
+        source, phi = x.copy(), self.state.phi  # the old surface where the new one lies, and its φ
+        if event["kind"] == "merge":  # the two drops were moved together
+            for d, offset in zip(sorted(pairs[0]), event.pop("offsets")):
+                source[slice(*top.vertex_ranges[d])] += offset
+            if phi is not None:
+                phi = surgery.matched_potential(source, top, phi, *sorted(pairs[0]), edge)
+        self.events.append({"step": self.state.step, "time": self.state.time} | event)
+        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x_new, mapping, source, phi))
+        if event["kind"] == "split" and f.model == "liquid":  # the pieces share the momentum as their φ does
+            self.integrator.load(self.state)
+            moving = tuple(replace(d, velocity=tuple(float(c) for c in u))
+                           for d, u in zip(self.scene.droplets, self.integrator.velocities))
+            self.scene = self.scene.with_topology(self.scene.topology, moving)  # kept by a checkpoint
+        return True
+
+    def _carried(self, x_new, mapping, source=None, phi=None):
+        """The state on a new mesh: a liquid's φ (the state's, or `phi`) and q at each new vertex's
+        closest point on the old surface (`source`, the old positions by default), interpolated, so
+        that a smooth potential stays smooth; anything else from the nearest old vertex (`mapping`)."""
+        state = self.state.remapped(x_new, mapping)
+        if self.preset.forces.model != "liquid":
+            return state
+        from tifluid.surgery.flow_upkeep import transferred
+
+        source = self.state.x if source is None else source
+        state.phi = transferred(source, self.faces, self.state.phi if phi is None else phi, x_new)
+        state.extra = {k: transferred(source, self.faces, a, x_new) for k, a in self.state.extra.items()}
+        return state
+
+    def smooth(self, dt: float) -> None:
+        """`[forces] smoothing` (liquid): a tangential smoothing step after a step of `dt`, φ carried
+        with the vertices; a step shorter than the capillary limit moved them less, and is smoothed less."""
+        f = self.preset.forces
+        if f.model != "liquid" or not f.smoothing or f.upkeep == "off":
+            return
+        from tifluid.surgery.flow_upkeep import smoothed
+
+        fraction = f.smoothing * min(1.0, dt / self.integrator.dt)
+        self.state.x, self.state.phi = smoothed(self.state.x, self.faces, self.state.phi, fraction)
+
+    def remeshes(self) -> bool:
+        """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
+        remeshed isotropically at its mean edge length (a liquid: at the scene's starting mean edge) (a large deformation, such as a merged pair
+        rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
+        if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
+            return False
+        if self.preset.forces.model == "liquid" and self.preset.forces.neck_edges:
+            return self.refines()
+        from tifluid.kernels import surface
+
+        top, x, parts = self.scene.topology, self.state.x, []
+        for d in range(top.n_droplets):
+            v, f = top.droplet_mesh(d, x)
+            if surface.min_angle(v, f) >= REMESH_BELOW:
+                parts.append(d)
+                continue
+            from tifluid.surgery import upkeep
+
+            loops = Topology.of(f, len(v)).boundary_loops
+            if len(loops) > 1:  # a bridge between two walls: upkeep.remesh handles one rim
+                parts.append(d)
+                continue
+            # a liquid keeps its starting resolution: remeshing to the current mean, a little longer
+            # after each remesh, coarsened a wobbling drop by a third within a dozen remeshes
+            edge = self._edge0 if self.preset.forces.model == "liquid" else float(meshes.edge_lengths(v, f).mean())
+            if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices
+                line = np.linalg.norm(v[loops[0]] - v[np.roll(loops[0], -1)], axis=1).sum()
+                edge = min(edge, line / meshes.MIN_LINE_VERTICES)
+            u, g, mapping = upkeep.remesh(v, f, edge)
+            parts.append((u, g, self.scene.droplets[d], mapping + top.vertex_ranges[d][0]))
+        if all(isinstance(p, int) for p in parts):
+            return False
+        from tifluid.surgery.merge_split import _assembled  # manifold3d and gpytoolbox load only when needed
+
+        x, topology, droplets, mapping = _assembled(x, top, self.scene.droplets, parts)
+        self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
+                            "vertices": topology.n_vertices})
+        self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x, mapping))
+        return True
+
+    def refines(self) -> bool:
+        """`neck_edges` (liquid): every REFINE_EVERY steps, a droplet whose smallest angle fell below
+        REMESH_BELOW, or whose edges outgrew their targets (`flow_upkeep.sizing`: neck_edges around
+        a neck) by LONG_EDGE or crowded below SHORT_EDGES of them, is remeshed to those targets; φ
+        and q are interpolated onto the new vertices (the liquid's step then follows the shortest edges)."""
+        if self.state.step % REFINE_EVERY:
+            return False
+        from tifluid.surgery import flow_upkeep
+        from tifluid.kernels import surface
+        from tifluid.core.state import State
+        from tifluid.surgery.merge_split import _assembled
+
+        f, top, x = self.preset.forces, self.scene.topology, self.state.x
+        carried = {"phi": self.state.phi, **self.state.extra}
+        parts, fields = [], []
+        for d, (v0, v1) in enumerate(top.vertex_ranges):
+            v, g = top.droplet_mesh(d, x)
+            own = {k: np.asarray(a)[v0:v1] for k, a in carried.items()}
+            h = flow_upkeep.sizing(v, g, self._edge0, f.neck_edges)
+            ratio = flow_upkeep.edge_ratios(v, g, h)
+            if (surface.min_angle(v, g) >= REMESH_BELOW and ratio.max() <= LONG_EDGE
+                    and np.percentile(ratio, 2) >= SHORT_EDGES):
+                parts.append(d), fields.append(own)
+                continue
+            u, e = flow_upkeep.graded_remesh(v, g, h)
+            parts.append((u, e, self.scene.droplets[d], np.zeros(len(u), np.int64)))
+            fields.append({k: flow_upkeep.transferred(v, g, a, u) for k, a in own.items()})
+        if all(isinstance(p, int) for p in parts):
+            return False
+        x_new, topology, droplets, _ = _assembled(x, top, self.scene.droplets, parts)
+        new = {k: np.concatenate([fl[k] for fl in fields]) for k in carried}
+        state = State(x_new, None, new.pop("phi"), self.state.step, self.state.time, new)
+        self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
+                            "vertices": topology.n_vertices})
+        self.set_scene(self.scene.with_topology(topology, droplets), state)
+        return True
+
+    def _reestimate_limit(self) -> None:
+        """A liquid's run, timed, ends at `duration` still: its step count estimated again at the
+        new mesh's time step."""
+        p, liquid = self.preset, self.integrator
+        if p.forces.model != "liquid" or p.run.duration is None:
+            return
+        left = max(p.run.duration - self.state.time, 0.0)
+        self.limit = min(self.state.step + int(np.ceil(left / liquid.dt - 1e-9)), p.run.max_steps)
+
+    def load(self, state) -> None:
+        """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""
+        self.state = state
+        load = getattr(self.integrator, "load", None)
+        load(state) if load else self.integrator.rebuild(self.scene, state)
+
+    @property
+    def finished(self) -> bool:
+        """The run's end: its steps, its simulated duration (dt may change at a merge), at most
+        max_steps, or a statics model's convergence."""
+        s = self.state
+        if self.duration is not None:
+            return s.time >= self.duration * (1 - 1e-12) or s.step >= self.preset.run.max_steps
+        return s.step >= self.limit or self.converged
+
+    @property
+    def converged(self) -> bool:
+        return bool(getattr(self.integrator, "converged", False))
+
+    def set_scene(self, scene, state) -> None:
+        """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on. A scene the
+        model cannot take (too many vertices after a refinement) stops the run as diverged (exit 3):
+        the preset was fine, the run went where the model cannot follow."""
+        self.scene, self.state, self._parts = scene, state, None
+        try:
+            self.integrator.rebuild(scene, state)
+        except BadInput as exc:
+            raise TopologyError(f"after a merge, split or remesh at step {state.step}: {exc}", state.step) from None
+        self._reestimate_limit()
+        self.previous = state.x.copy()
+
+    def _droplet_parts(self):
+        """Per droplet: (vertex slice, faces renumbered from 0, its edges), cached per topology."""
+        if self._parts is None:
+            top = self.scene.topology
+            self._parts = []
+            for d, (v0, v1) in enumerate(top.vertex_ranges):
+                f = top.droplet_mesh(d, top.faces)[1]
+                self._parts.append((slice(v0, v1), f, meshes.edges(f)))
+        return self._parts
+
+    def rows(self) -> list:
+        """One metrics row per droplet for the current state (max_displacement since the last call)."""
+        x, same = self.state.x, self.previous.shape == self.state.x.shape
+        extra = self.integrator.metrics(self.state)
+        out = []
+        for d, (span, f, e) in enumerate(self._droplet_parts()):
+            prev = self.previous[span] if same else None
+            row = metrics.shape_metrics(x[span], f, prev, e)
+            if not same:
+                row["max_displacement"] = float("nan")  # the vertices are new: no move to measure
+            row |= {"step": self.state.step, "droplet": self.scene.topology.ids[d],
+                    "droplet_count": self.scene.topology.n_droplets}
+            out.append(row | {k: (v[d] if isinstance(v, (list, tuple, np.ndarray)) else v) for k, v in extra.items()})
+        self.previous = x.copy()
+        return out
+
+    def close(self) -> None:
+        self.integrator.close()
