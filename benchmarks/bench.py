@@ -166,7 +166,7 @@ def thread_scaling(n: int, rounds: int = 2) -> dict:
 def paper_run_s() -> float:
     """The whole paper preset (100 steps + 100 PNG frames + MP4), kernels already compiled."""
     from tifluid.config import presets
-    from tifluid.app import runner
+    from tifluid.sim import runner
 
     preset = presets.load("paper")
     with tempfile.TemporaryDirectory() as tmp:

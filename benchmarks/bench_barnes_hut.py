@@ -1,11 +1,13 @@
 """Barnes–Hut repulsion against the direct O(N^2) Taichi sum on icospheres, side by side.
 
     python benchmarks/bench_barnes_hut.py [--quick] [--arch cpu|gpu] [--threads T] [--theta X] [--reps R]
+    python -m tifluid_bench.bench_barnes_hut ...   # the same, from an install
 
 For each N: the best of R (default 5) timed calls of each method (after one untimed call that compiles), the
 speed-up, and the RMS / largest per-vertex relative error of the f32 Barnes–Hut forces against the
 float64 numpy direct sum (on all vertices up to N = 10242, on 2000 seeded random vertices above).
 N = 655362 is Barnes–Hut only and skipped with --quick. Best-of-R, because the machine may be shared.
+`tifluid bench` times both methods per step; this adds the larger N and the accuracy of the forces.
 """
 import argparse
 import time

@@ -73,7 +73,7 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
     drop's axis ratio (smallest, largest) since the last split (the drops oscillating on)."""
     from tifluid.geometry import meshes
     from tifluid.geometry import metrics
-    from tifluid.kernels import surface
+    from tifluid.geometry.faces import min_angle
     from tifluid.sim.driver import Driver
 
     driver = Driver(pinch_preset(around, duration, **forces))
@@ -90,7 +90,7 @@ def pinch_off(around: int = 16, duration: float = 8.0, log=None, **forces) -> di
                 drops = [top.droplet_mesh(d, x) for d in range(top.n_droplets)]
                 row = dict(t=driver.state.time, step=driver.state.step, drops=top.n_droplets,
                            vertices=top.n_vertices, dt=driver.integrator.dt,
-                           neck=min(thinnest(*m) for m in drops), min_angle=min(surface.min_angle(*m) for m in drops),
+                           neck=min(thinnest(*m) for m in drops), min_angle=min(min_angle(*m) for m in drops),
                            axis_ratios=[metrics.shape_metrics(*m)["axis_ratio"] for m in drops])
                 history.append(row)
                 if log:

@@ -1,6 +1,10 @@
 """Render speed: ms/frame (median after warm-up) for icospheres at 300^2 and 1024^2, plus PNG encoding.
 
-    python benchmarks/bench_render.py [--repeat 30] [--shading phong] [--ssaa 1]
+    python benchmarks/bench_render.py [--repeat 30] [--shading phong] [--ssaa 1] [--wireframe]
+    python -m tifluid_bench.bench_render ...      # the same, from an install
+
+`tifluid bench` keeps one of these figures (1280 triangles at 300x300); this adds 81920 triangles,
+1024x1024 frames, the shadings and the PNG encoder.
 """
 import argparse
 import os

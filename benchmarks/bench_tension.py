@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tifluid.io import evolver
+from tifluid.io import evolver, mesh_files
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
 
@@ -55,7 +55,7 @@ def tifluid_time(v, f, target: float, n_vertices: int):
     """(seconds, steps, area): the whole `tifluid run tension-ellipsoid` command at this size, as
     its own process (start-up included, Taichi's disk cache warm), run until its area changes by
     less than TOLERANCE a step; the area is its final.ply's, checked against `target`."""
-    radius = (3 * meshes.signed_volume(v, f) / (4 * np.pi)) ** (1 / 3)  # the bench's mesh, unscaled
+    radius = meshes.equal_volume_radius(meshes.signed_volume(v, f))  # the bench's mesh, unscaled
     with tempfile.TemporaryDirectory(prefix="tifluid-bench-") as tmp:
         command = [sys.executable, "-m", "tifluid", "run", "tension-ellipsoid", "--out", str(Path(tmp) / "run"),
                    "--quiet", "--set", f"mesh.subdivisions={SUBDIVISIONS[n_vertices]}",
@@ -64,7 +64,7 @@ def tifluid_time(v, f, target: float, n_vertices: int):
         t0 = time.perf_counter()
         subprocess.run(command, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
         seconds = time.perf_counter() - t0
-        final = meshes.load(Path(tmp) / "run" / "final.ply")
+        final = mesh_files.load(Path(tmp) / "run" / "final.ply")
         steps = json.loads((Path(tmp) / "run" / "run.json").read_text())["step"]
     return seconds, steps, metrics.surface_area(*final)
 

@@ -18,7 +18,7 @@ import numpy as np
 from tifluid.io import frames
 from tifluid.geometry import metrics
 from tifluid.config import presets
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.sim.driver import Driver
 from tifluid.report.pages import contact_sheet
 

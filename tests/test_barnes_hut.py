@@ -112,13 +112,13 @@ def test_far_field_truncation_is_fifth_order():
     bh = BarnesHutRepulsion(len(cluster), ti.f64, leaf_size=len(cluster))  # one cell: the root
     pos = ti.Vector.field(3, ti.f64, shape=len(cluster))
     pos.from_numpy(cluster)
-    bh.build(pos)
+    nodes = bh.build(pos)
     res = ti.Vector.field(3, ti.f64, shape=())
     mass = float(len(cluster))
 
     @ti.kernel
     def expand(target: ti.types.vector(3, ti.f64)):
-        res[None] = _far_field(target - bh.com[0], mass, bh.quad[0], bh.octu[0])
+        res[None] = _far_field(target - nodes.com[0], mass, nodes.quad[0], nodes.octu[0])
 
     direction = np.array([0.48, -0.6, 0.64])
     errors = []

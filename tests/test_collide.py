@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from tifluid.config import presets
-from tifluid.app import runner
+from tifluid.sim import runner
 
 
 @pytest.fixture(scope="module")

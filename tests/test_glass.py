@@ -12,7 +12,7 @@ from tifluid.render import glass_scene
 from tifluid.geometry import meshes
 from tifluid.models.paper import constants as model
 from tifluid.core.errors import BadInput
-from tifluid.render.raster import SHADINGS, Camera, Renderer, _to_linear, render
+from tifluid.render.raster import SHADINGS, Camera, Renderer, to_linear, render
 
 EMPTY = (np.zeros((0, 3)), np.zeros((0, 3), np.int32))
 
@@ -196,8 +196,8 @@ def test_tint_is_what_is_left_after_one_radius(r64):
     ids = r64.triangle_ids()
     check = np.isfinite(length) & (length > 1.0 * radius) & ~near_edge_or_silhouette(ids) & ~pattern_edges(plain)
     assert check.sum() > 200
-    expected = _to_linear(plain[check] / 255) * _to_linear(tint) ** (length[check][:, None] / radius)
-    got = _to_linear(image[check] / 255)
+    expected = to_linear(plain[check] / 255) * to_linear(tint) ** (length[check][:, None] / radius)
+    got = to_linear(image[check] / 255)
     assert np.abs(got - expected).max() < 0.012
     assert np.array_equal(image[ids < 0], plain[ids < 0])
 

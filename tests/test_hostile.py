@@ -11,6 +11,7 @@ import pytest
 
 from tifluid.io import files as fileio
 from tifluid.geometry import meshes
+from tifluid.io import mesh_files
 from tifluid.config import presets
 from tifluid.app.cli import main
 from tifluid.core.errors import BadInput
@@ -111,16 +112,16 @@ def test_mesh_and_image_paths_that_are_not_regular_files(kind, odd_files, capsys
     image.write_text(f'[render]\nshading = "glass"\nbackdrop = "image"\nenvironment = "{path}"\n')
     one_line_exit_2(capsys, "run", str(image), "--out", str(tmp_path / "out"), expect="[render] environment")
     with pytest.raises(BadInput, match="mesh"):
-        meshes.load(path)
+        mesh_files.load(path)
     assert not (tmp_path / "out").exists()
 
 
 def test_an_oversized_mesh_is_refused_before_reading(tmp_path):
     big = tmp_path / "big.stl"
     with open(big, "wb") as f:
-        f.truncate(meshes.MAX_FILE_BYTES + 1)
+        f.truncate(mesh_files.MAX_FILE_BYTES + 1)
     with pytest.raises(BadInput, match="at most"):
-        meshes.load(big)
+        mesh_files.load(big)
 
 
 def test_a_fifo_preset_does_not_hang_the_console_script(tmp_path):
@@ -260,7 +261,7 @@ def test_hostile_meshes_are_one_bad_input_and_no_warning(name, tmp_path, capsys)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         with pytest.raises(BadInput) as info:
-            meshes.load(path)
+            mesh_files.load(path)
     assert caught == [] and capsys.readouterr().err == ""   # no numpy warning, no trimesh log line
     assert str(path) in str(info.value) and "\n" not in str(info.value)
     if name in ("bow_tie.obj", "pinched.obj"):

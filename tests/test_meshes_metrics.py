@@ -3,6 +3,7 @@ import pytest
 import trimesh
 
 from tifluid.geometry import meshes
+from tifluid.io import mesh_files
 from tifluid.core.errors import BadInput
 from tifluid.geometry.metrics import shape_metrics
 
@@ -54,14 +55,14 @@ def write(tmp_path, name, v, f):
 @pytest.mark.parametrize("suffix", [".obj", ".ply", ".stl", ".off", ".glb"])
 def test_load_round_trips_formats(tmp_path, suffix):
     v, f = meshes.icosphere(1)
-    lv, lf = meshes.load(write(tmp_path, "m" + suffix, v, f))
+    lv, lf = mesh_files.load(write(tmp_path, "m" + suffix, v, f))
     assert len(lv) == len(v) and len(lf) == len(f)
     assert trimesh.Trimesh(lv, lf).volume == pytest.approx(trimesh.Trimesh(v, f).volume, rel=1e-5)
 
 
 def test_load_turns_an_inside_out_mesh_round(tmp_path):
     v, f = meshes.icosphere(1)
-    lv, lf = meshes.load(write(tmp_path, "inside_out.ply", v, f[:, ::-1]))
+    lv, lf = mesh_files.load(write(tmp_path, "inside_out.ply", v, f[:, ::-1]))
     assert meshes.signed_volume(lv, lf) > 0
 
 
@@ -97,4 +98,4 @@ def test_load_rejects_files_that_are_not_meshes(tmp_path):
     junk.write_text("this is not a mesh\n")
     for path in (empty, junk, tmp_path / "missing.stl"):
         with pytest.raises(BadInput, match=path.name):
-            meshes.load(path)
+            mesh_files.load(path)

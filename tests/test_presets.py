@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from tifluid.config import presets
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.core.errors import BadInput
 from tifluid.geometry.metrics import shape_metrics
 

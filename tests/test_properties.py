@@ -6,6 +6,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from tifluid.geometry import meshes
+from tifluid.io import mesh_files
 from tifluid.config import presets
 from tifluid.core.errors import BadInput
 
@@ -62,7 +63,7 @@ def test_mutated_mesh_files_load_or_give_bad_input(tmp_path_factory, kind, cut, 
     path = tmp_path_factory.mktemp("m") / f"fuzz.{kind}"
     path.write_bytes(data)
     try:
-        v, f = meshes.load(path)
+        v, f = mesh_files.load(path)
     except BadInput as exc:
         assert "\n" not in str(exc) and "fuzz." in str(exc)
         return

@@ -8,7 +8,7 @@ from scipy.optimize import minimize_scalar
 from tifluid.surgery import flow_upkeep
 from tifluid.geometry import meshes
 from tifluid.models.liquid import rayleigh_plateau as rp
-from tifluid.kernels import surface
+from tifluid.geometry.faces import min_angle
 from tifluid.surgery.merge_split import closed_surface_problem
 
 
@@ -16,7 +16,7 @@ from tifluid.surgery.merge_split import closed_surface_problem
 def test_capsule_is_closed_outward_and_holds_pi_r_squared(around):
     v, f = meshes.capsule(1.3, 10.0, around)
     assert closed_surface_problem(v, f) is None
-    assert surface.min_angle(v, f) > 20 or around == 3
+    assert min_angle(v, f) > 20 or around == 3
     # two lengths differ only in the cylinder: the difference is πR²ΔL, whatever the caps hold
     longer = meshes.capsule(1.3, 10.0 + 2 * np.pi / 0.7, around)
     assert np.isclose(meshes.signed_volume(*longer) - meshes.signed_volume(v, f),
@@ -57,7 +57,7 @@ def test_smoothing_and_transfer_carry_a_linear_potential():
     assert 0 < uncorrected and np.abs(phi - x @ a).max() < 0.2 * uncorrected   # first order: O((hκ)²) left
     h = flow_upkeep.sizing(v, f, 0.5, 12)
     u, g = flow_upkeep.graded_remesh(v, f, h)
-    assert closed_surface_problem(u, g) is None and surface.min_angle(u, g) > 15
+    assert closed_surface_problem(u, g) is None and min_angle(u, g) > 15
     rng = np.random.default_rng(1)
     b = rng.dirichlet(np.ones(3), len(f))
     on_old = np.einsum("fk,fkd->fd", b, v[f]) + 1e-9 * rng.normal(size=(len(f), 3))   # points on the old triangles

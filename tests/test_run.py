@@ -13,7 +13,7 @@ import pytest
 import trimesh
 
 from tifluid.config import presets
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.app.cli import main
 
 HERE = Path(__file__).parent

@@ -50,6 +50,27 @@ def test_topology_joins_droplets_and_gathers_per_vertex():
     assert len(cap.boundary_edges) == 9 and len(cap.boundary_vertices) >= 3
 
 
+def test_boundary_loops_are_the_walk_along_the_rim_edges():
+    """Topology.boundary_loops (gpytoolbox's walk, put in order) against a plain walk of the rim
+    edges, each loop from its smallest vertex: a cap, a tube (two rims) and a closed drop, joined;
+    a pinched rim is refused."""
+    parts = [meshes.tube()[1], meshes.icosphere(1)[1], meshes.spherical_cap(70.0, n_vertices=300)[1]]
+    top = Topology.join([(f, int(f.max()) + 1) for f in parts])
+    nxt, expected, left = dict(top.boundary_edges.tolist()), [], set(top.boundary_edges[:, 0].tolist())
+    while left:
+        loop = [min(left)]
+        while nxt[loop[-1]] != loop[0]:
+            loop.append(nxt[loop[-1]])
+        left -= set(loop)
+        expected.append(loop)
+    assert [loop.tolist() for loop in top.boundary_loops] == expected and len(expected) == 3
+    assert all(loop.dtype == np.int64 for loop in top.boundary_loops)
+    assert Topology.of(meshes.icosphere(1)[1]).boundary_loops == ()
+    bowtie = np.array([[0, 1, 2], [0, 3, 4]])  # two triangles touching at vertex 0
+    with pytest.raises(ValueError, match="pinched"):
+        Topology.of(bowtie).boundary_loops
+
+
 def test_state_clone_and_arrays_round_trip():
     s = State(np.random.default_rng(1).normal(size=(10, 3)), phi=np.arange(10.0), step=7, time=0.25)
     c = s.clone()

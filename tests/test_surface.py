@@ -1,9 +1,12 @@
-"""tifluid.kernels.surface against numpy finite differences, numpy transcriptions and the sphere."""
+"""tifluid.kernels.surface and tifluid.geometry.operators against numpy finite differences, numpy
+transcriptions, gpytoolbox and the sphere."""
 import numpy as np
 import pytest
 
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
+from tifluid.geometry import operators
+from tifluid.geometry.faces import angles, cotangents, min_angle
 from tifluid.kernels import surface
 from tifluid.core.topology import Topology
 
@@ -80,7 +83,7 @@ def test_bit_reproducible_and_f32_close():
 
 def test_cotangent_laplacian_is_area_gradient():
     x, f = _bumpy(seed=2)
-    L = surface.cotangent_laplacian(x, f)
+    L = operators.cotangent_laplacian(x, f)
     np.testing.assert_allclose(L @ x, _finite_difference(_area, x, f), atol=1e-7)
     assert abs(L - L.T).max() < 1e-14
     np.testing.assert_allclose(np.asarray(L.sum(axis=1)).ravel(), 0, atol=1e-13)
@@ -88,7 +91,7 @@ def test_cotangent_laplacian_is_area_gradient():
 
 def test_lumped_mass_sums_to_area():
     x, f = _bumpy(seed=3)
-    m = surface.lumped_mass(x, f)
+    m = operators.lumped_mass(x, f)
     assert m.min() > 0
     assert m.sum() == pytest.approx(_area(x, f), rel=1e-13)
 
@@ -96,27 +99,27 @@ def test_lumped_mass_sums_to_area():
 def test_sphere_curvatures():
     x, f = meshes.icosphere(4)
     ga, gv = surface.gradients(x, Topology.of(f))
-    kappa = surface.curvature(ga, gv)
+    kappa = operators.curvature(ga, gv)
     assert np.median(kappa) == pytest.approx(2.0, rel=0.01)  # 2/R, R = 1
-    H = np.linalg.norm(surface.mean_curvature_normal(x, f), axis=1)
+    H = np.linalg.norm(operators.mean_curvature_normal(x, f), axis=1)
     assert np.median(H) == pytest.approx(1.0, rel=0.01)
     # H·n points outward on a sphere
-    assert (np.einsum("ij,ij->i", surface.mean_curvature_normal(x, f), x) > 0).all()
+    assert (np.einsum("ij,ij->i", operators.mean_curvature_normal(x, f), x) > 0).all()
 
 
 def test_angles():
     x = np.array([[0, 0, 0], [1, 0, 0], [0.5, np.sqrt(3) / 2, 0], [0, -1, 0]], float)
     f = np.array([[0, 1, 2], [0, 3, 1]])
-    a = surface.angles(x, f)
+    a = angles(x, f)
     np.testing.assert_allclose(a[0], 60, atol=1e-12)
     np.testing.assert_allclose(np.sort(a[1]), [45, 45, 90], atol=1e-12)
-    assert surface.min_angle(x, f) == pytest.approx(45)
+    assert min_angle(x, f) == pytest.approx(45)
 
 
 def test_lagrangian_hessian_matches_finite_differences():
     x, f = _bumpy(subdivisions=0, seed=4)
     lam, origin = 0.7, np.array([0.1, -0.2, 0.3])
-    H = surface.lagrangian_hessian(x, f, np.full(len(f), lam), np.tile(origin, (len(f), 1))).toarray()
+    H = operators.lagrangian_hessian(x, f, np.full(len(f), lam), np.tile(origin, (len(f), 1))).toarray()
 
     top = Topology.of(f)
 
@@ -128,3 +131,24 @@ def test_lagrangian_hessian_matches_finite_differences():
     numeric = np.stack([(gradient(flat + h * e) - gradient(flat - h * e)) / (2 * h) for e in np.eye(len(flat))], 1)
     np.testing.assert_allclose(H, numeric, atol=1e-8)
     np.testing.assert_allclose(H, H.T, atol=1e-14)
+
+
+def test_operators_agree_with_gpytoolbox_on_well_shaped_meshes():
+    """gpytoolbox's cotangent Laplacian and barycentric mass (same sign convention) agree to
+    round-off where the triangles are well shaped; operators keeps its own (see its docstring)."""
+    import gpytoolbox
+
+    for x, f in (meshes.icosphere(3), meshes.uv_sphere(16, 16), meshes.spherical_cap(60.0), _bumpy(2, seed=5)):
+        L = operators.cotangent_laplacian(x, f)
+        assert abs(L - gpytoolbox.cotangent_laplacian(x, f)).max() <= 1e-14 * abs(L).max()
+        m = operators.lumped_mass(x, f)
+        np.testing.assert_allclose(gpytoolbox.massmatrix(x, f, type="barycentric").diagonal(), m, rtol=1e-14)
+
+
+def test_cotangents_hold_on_slivers():
+    """A sliver of angle atan(ε) at corner 0: cot = 1/ε and the area ε/2 to round-off, where a
+    formula from edge lengths loses digits as 1/ε²."""
+    for eps in (1e-3, 1e-6, 1e-9):
+        x, f = np.array([[0, 0, 0], [1, 0, 0], [1, eps, 0]], float), np.array([[0, 1, 2]])
+        assert cotangents(x, f)[0, 0] == pytest.approx(1 / eps, rel=1e-14)
+        assert operators.lumped_mass(x, f).sum() == pytest.approx(eps / 2, rel=1e-14)

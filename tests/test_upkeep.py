@@ -3,7 +3,8 @@ import numpy as np
 
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
-from tifluid.kernels import surface
+from tifluid.core.topology import boundary_loops
+from tifluid.geometry.faces import min_angle
 from tifluid.surgery import upkeep
 
 
@@ -16,7 +17,7 @@ def test_tangential_smoothing_improves_angles_and_keeps_the_sphere():
     x = v + jitter
     x /= np.linalg.norm(x, axis=1, keepdims=True)
     smooth = upkeep.tangential_smoothing(x, f, 0.5, 10)
-    assert surface.min_angle(smooth, f) > surface.min_angle(x, f) + 5
+    assert min_angle(smooth, f) > min_angle(x, f) + 5
     r = np.linalg.norm(smooth, axis=1)
     assert np.abs(r - 1).max() < 0.02  # the vertices stay on the sphere (no shrinking)
 
@@ -31,7 +32,7 @@ def test_fixed_vertices_stay():
 def test_remesh_closed_keeps_shape_and_maps_vertices():
     v, f = meshes.uv_sphere(16, 16)
     x, faces, mapping = upkeep.remesh(v, f, 0.2)
-    assert surface.min_angle(x, faces) > 20
+    assert min_angle(x, faces) > 20
     # projected onto the old faceted surface: within its sagitta 1 − cos(π/16) = 0.019 of the sphere
     assert np.abs(np.linalg.norm(x, axis=1) - 1).max() < 0.025
     assert len(mapping) == len(x) and mapping.max() < len(v)
@@ -54,9 +55,9 @@ def _cap(rings=6, segments=16):
 
 def test_remesh_open_refines_the_rim_on_its_plane():
     v, f = _cap()
-    rim = upkeep._boundary_loop(f)
+    (rim,) = boundary_loops(f)
     x, faces, _ = upkeep.remesh(v, f, 0.1)
-    new_rim = upkeep._boundary_loop(faces)
+    (new_rim,) = boundary_loops(faces)
     assert len(new_rim) > 2 * len(rim)                 # the line refined with the rest
     assert np.abs(x[new_rim, 2]).max() < 1e-9          # and stayed on its plane
     # on the old 16-gon rim: within its sagitta 1 − cos(π/16) = 0.0192 of the circle

@@ -1,3 +1,3 @@
-from tifluid.app.cli import console
+from tifluid.app.launch import console
 
 console()

@@ -1,1 +1,1 @@
-"""The application: the tifluid command, the run folder (runner), the live window (viewer)."""
+"""The application: the tifluid command (cli), the live window (viewer)."""

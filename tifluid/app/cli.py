@@ -7,14 +7,17 @@ stderr; stdout carries only data (paths written, tables, JSON).
 from __future__ import annotations
 
 import argparse
-import os
-import signal
+import json
 import sys
-import threading
-from contextlib import contextmanager
 from pathlib import Path
 
+from tifluid import __version__
+from tifluid.sim import signals
+from tifluid.config import presets
 from tifluid.core.errors import BadInput, TifluidError
+from tifluid.io import mesh_files
+from tifluid.models import registry
+from tifluid_bench import bench
 
 
 class _Parser(argparse.ArgumentParser):
@@ -41,7 +44,7 @@ the start of a frame, in order, before its step:
   key K             as if K were pressed: space r p c w s o escape
   drag DX DY        as if the mouse dragged DX, DY pixels (y down)
   wheel N           N wheel notches (positive zooms in)
-  set NAME VALUE    move a slider (sigma, mu, radius; kg, ke, maxdisp in raw mode)
+  set NAME VALUE    move a slider: one of the model's, listed below
   screenshot FILE   save the window as the commands above left it (the rest run next frame)
   state FILE        write the state (step, metrics, constants, camera) as JSON
   quit
@@ -54,6 +57,18 @@ A script that ends without `quit` leaves the window to the user. Example:
 """
 
 
+def slider_list() -> str:
+    """Each registered model's sliders (tifluid.models.registry), for `tifluid view --help`."""
+    lines = ["sliders (set NAME), by [forces] model:"]
+    for model in registry.models():
+        groups: dict = {}
+        for c in model.capabilities.controls:
+            groups.setdefault(f" ({c.when[1]} = {c.when[2]})" if c.when else "", []).append(c.name)
+        text = "; ".join(", ".join(names) + when for when, names in groups.items()) or "none"
+        lines.append(f"  {model.name}: {text}")
+    return "\n".join(lines) + "\n"
+
+
 def _preset_args(p, out_default="out/<preset name>", quiet=True):
     p.add_argument("preset", help="a preset file, or the name of a shipped preset (see `tifluid presets`)")
     p.add_argument("--out", type=Path, help=f"output folder (default {out_default})")
@@ -64,8 +79,6 @@ def _preset_args(p, out_default="out/<preset name>", quiet=True):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from tifluid import __version__
-
     parser = _Parser(prog="tifluid", description="Liquids in zero gravity: a droplet shaped by surface tension.")
     parser.add_argument("--version", action="version", version=f"tifluid {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -96,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true", help=QUIET)
 
     p = sub.add_parser("view", help="a live window (X11): tune a droplet, save it as a preset for `tifluid run`",
-                       epilog=SCRIPT_FORMAT, formatter_class=argparse.RawDescriptionHelpFormatter)
+                       epilog=SCRIPT_FORMAT + slider_list(), formatter_class=argparse.RawDescriptionHelpFormatter)
     _preset_args(p, out_default="out", quiet=False)
     p.add_argument("--script", type=Path, help="play the commands in this file (format below)")
     p.add_argument("--fps", action="store_true",
@@ -115,8 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def cmd_run(args) -> int:
-    from tifluid.config import presets
-    from tifluid.app import runner
+    from tifluid.sim import runner
 
     # --steps N: N steps, and the cap of a run by duration or to convergence
     overrides = list(args.overrides) + ([f"run.steps={args.steps}", f"run.max_steps={args.steps}"]
@@ -135,10 +147,8 @@ def cmd_run(args) -> int:
 
 
 def cmd_render(args) -> int:
-    from tifluid.geometry import meshes
-    from tifluid.config import presets
     from tifluid.render import raster as render
-    from tifluid.app import runner
+    from tifluid.sim import runner
 
     overrides = [o if o.startswith("render.") else f"render.{o}" for o in args.overrides]
     for key in ("shading", "width", "height", "ssaa"):
@@ -154,7 +164,7 @@ def cmd_render(args) -> int:
                                    source=str(run_json))
     else:
         preset = presets.from_dict(presets.merge({}, presets.parse_overrides(overrides)), source="--set")
-    vertices, faces = meshes.load(args.mesh)
+    vertices, faces = mesh_files.load(args.mesh)
     framed_on = runner.build_mesh(preset)[0] if run_json.is_file() and not args.preset else vertices
     r = preset.render
     image = render.render(vertices, faces, camera=runner.camera_for(preset, framed_on), width=r.width,
@@ -166,14 +176,10 @@ def cmd_render(args) -> int:
 
 def _run_preset(run_json: Path) -> dict:
     """The resolved preset a run recorded in its run.json, as preset data (its mesh keys only)."""
-    import json
-
-    from tifluid.config.presets import MESH_KINDS
-
     try:
         data = json.loads(run_json.read_text(encoding="utf-8"))["preset"]
         mesh = data["mesh"]
-        data["mesh"] = {k: v for k, v in mesh.items() if k in ("kind", "radius", "perturb", *MESH_KINDS[mesh["kind"]])}
+        data["mesh"] = {k: v for k, v in mesh.items() if k in ("kind", "radius", "perturb", *presets.MESH_KINDS[mesh["kind"]])}
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise BadInput(f"{run_json}: cannot read the run's preset ({exc}); pass --preset") from None
     return data
@@ -188,8 +194,6 @@ def cmd_report(args) -> int:
 
 
 def cmd_view(args) -> int:
-    from tifluid.config import presets
-
     preset = presets.load(args.preset, args.overrides)
     if args.fps:  # the headless fps table: no window
         from tifluid.app.view_fps import fps_table
@@ -202,8 +206,6 @@ def cmd_view(args) -> int:
 
 
 def cmd_bench(args) -> int:
-    from tifluid_bench import bench
-
     json_path = args.json or (args.out / "bench.json" if args.out else None)
     if args.markdown:
         print(bench.markdown(quick=args.quick, json_path=json_path, quiet=args.quiet))
@@ -213,8 +215,6 @@ def cmd_bench(args) -> int:
 
 
 def cmd_presets(args) -> int:
-    from tifluid.config import presets
-
     for path in presets.shipped():
         data = presets.read_toml(path)
         kind = "report" if "report" in data else "run"
@@ -227,38 +227,8 @@ COMMANDS = {"run": cmd_run, "render": cmd_render, "report": cmd_report, "view": 
             "presets": cmd_presets}
 
 
-def _interrupt(signum, frame):
-    """SIGINT and SIGTERM: KeyboardInterrupt (exit 130, one line), but never inside an import.
-
-    A library that imports its optional parts under `except BaseException` (trimesh does) would
-    swallow the interrupt or turn it into an ImportError; during an import the signal is sent
-    again 50 ms later instead. A run's step loop installs its own handlers (runner.stop_on_signals).
-    """
-    while frame is not None:
-        if frame.f_code.co_filename.startswith("<frozen importlib"):
-            retry = threading.Timer(0.05, os.kill, (os.getpid(), signum))
-            retry.daemon = True
-            retry.start()
-            return
-        frame = frame.f_back
-    raise KeyboardInterrupt
-
-
-@contextmanager
-def _signals_interrupt():
-    if threading.current_thread() is not threading.main_thread():  # only the main thread sets handlers
-        yield
-        return
-    old = {s: signal.signal(s, _interrupt) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, handler in old.items():
-            signal.signal(s, handler)
-
-
 def main(argv=None) -> int:
-    with _signals_interrupt():  # first: Taichi, numpy and trimesh take a second or two to import
+    with signals.handled_by(signals.interrupt):  # the command's own imports were made with it too (launch)
         return _main(argv)
 
 
@@ -279,24 +249,3 @@ def _main(argv) -> int:
     except KeyboardInterrupt:
         print("tifluid: interrupted", file=sys.stderr)
         return 130
-
-
-def console() -> None:
-    """The `tifluid` command: main, then a quick exit. Every file is written and closed and every
-    thread joined when main returns, so the interpreter's teardown (module by module, then
-    Taichi's and LLVM's destructors: ~60 ms) has nothing left to do. Taichi shuts down first, as
-    at a normal exit, so its kernel cache is written back."""
-    code = main()
-    started = sys.modules.get("tifluid.kernels.runtime")  # `tifluid presets` never loads Taichi: nothing to shut down
-    if started:
-        started.shut_down()
-    for stream in (sys.stdout, sys.stderr):
-        try:
-            stream.flush()
-        except (OSError, ValueError):  # a closed pipe or stream: nothing more can reach it
-            pass
-    os._exit(code)
-
-
-if __name__ == "__main__":
-    console()

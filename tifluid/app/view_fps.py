@@ -5,7 +5,7 @@ import copy
 import time
 from pathlib import Path
 
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.config.presets import Preset
 from tifluid.app.viewer import Viewer
 

@@ -13,7 +13,9 @@ Controls:
     s      save the settings as out/view-NNN.toml
     o      save, and print the `tifluid run` command that renders it offline (stdout)
     Esc    quit
-    sliders: sigma, mu, radius (normalised forces) or kg, ke, maxdisp (raw forces)
+    sliders: the model's controls (tifluid.models.registry.Control): the paper's sigma, mu, radius
+             (normalised forces) or kg, ke, maxdisp (raw forces); the liquid's surface_tension,
+             viscosity and the poke's strength; the surface-tension model's radius and merge_gap
 
 Reproduction: a slider change restarts the droplet from its starting mesh at step 0 with the
 new constants (it takes effect at once; a slider being dragged applies when the mouse button
@@ -30,6 +32,8 @@ for the next frame.
 from __future__ import annotations
 
 import copy
+import ctypes
+import ctypes.util
 import math
 import os
 import re
@@ -44,8 +48,9 @@ from tifluid.sim import build
 from tifluid.sim import checkpoint
 from tifluid.io import files as fileio
 from tifluid.config import presets
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.geometry.meshes import vertex_normals
+from tifluid.models import registry
 from tifluid.sim.driver import Driver
 from tifluid.core.errors import BadInput, Diverged
 from tifluid.config.presets import Preset
@@ -58,8 +63,6 @@ MIN_HEIGHT = 300  # the panel needs this much even for a small image
 METRICS_EVERY = 10  # frames between shape metrics (they cost more than a 258-vertex step)
 ORBIT_DEG_PER_PX = 0.4
 ZOOM_PER_NOTCH = 0.9
-NORMALISED_SLIDERS = {"sigma": (0.005, 0.15, 0.001), "mu": (0.01, 1.0, 0.01), "radius": (0.1, 3.0, 0.05)}
-RAW_SLIDERS = ("kg", "ke", "maxdisp")  # ranges follow the preset's values: see `slider_specs`
 
 
 # --------------------------------------------------------------------------------------------
@@ -74,6 +77,8 @@ class Viewer:
         from tifluid.render import raster as render
 
         self.preset = copy.deepcopy(preset)  # the live settings; saving writes this
+        self.model = registry.get(preset.forces.model)  # its sliders, poke and capabilities
+        self.settings = {c.name: c.default for c in self.model.capabilities.controls if not c.key}  # not saved
         self.out = Path(out)
         self.rng = np.random.default_rng(preset.run.seed)
         self._build()
@@ -113,14 +118,15 @@ class Viewer:
     # --- what the keys and sliders do ---
 
     def reset(self) -> None:
-        """Back to the start at step 0 (this also clears a divergence). A physical model's start
-        (φ, the topology before any merge, the droplets) is its preset's: the driver is built again
-        (its kernels are compiled already)."""
-        if self.sim is None:
+        """Back to the start at step 0 (this also clears a divergence). A model whose start is more
+        than positions (φ, the topology before any merge or remesh, the droplets) is built again (its
+        kernels are compiled already); one that keeps its mesh and carries no fields goes on from them."""
+        can = self.model.capabilities
+        if can.keeps_mesh and not can.fields:
+            self._load(self.start.copy(), step=0)
+        else:
             self.driver.close()
             self._build()
-        else:
-            self._load(self.start.copy(), step=0)
         self.poked, self.diverged = False, None
         self.metrics = self.measure()
 
@@ -128,14 +134,9 @@ class Viewer:
         self.driver = Driver(self.preset)
         self.start, self.faces = self.driver.state.x.copy(), self.driver.faces
 
-    def _load(self, x, step: int) -> None:
+    def _load(self, x, step: int, time: float = 0.0) -> None:
         """New positions for the running scene (a reset or a poke); velocities start from rest."""
-        self.driver.load(State(x, step=step))
-
-    @property
-    def sim(self):
-        """The paper model's Simulation (its constants are what the sliders set)."""
-        return getattr(self.driver.integrator, "sim", None)
+        self.driver.load(State(x, step=step, time=time))
 
     def rebuild(self) -> None:
         self.driver.close()
@@ -144,51 +145,54 @@ class Viewer:
         self.camera.target = runner.camera_for(self.preset, self.start).target
 
     def set_param(self, name: str, value: float) -> None:
-        """A physical slider: new constants from the start (see the module docstring)."""
-        if name == "radius":
-            self.preset.mesh.radius = value
-        else:
-            setattr(self.preset.forces, name, value)
-        instant = name != "radius" and not self.preset.forces.per_edge and not self.diverged
-        instant = instant and self.sim is not None and self.driver.scene.topology.n_droplets == 1
-        c = runner.constants(self.preset, self.start, self.faces) if instant else None
-        if instant and c.ke == self.sim.ke:  # only kg and maxdisp change: plain numbers, as a fresh build has
-            self.sim.set_constants(kg=c.kg, maxdisp=c.maxdisp)
-        else:  # a new mesh, ke or per-edge stiffness: built exactly as `tifluid run` builds it
-            self.rebuild()
+        """A slider: a preset key, then the run again from the start (see the module docstring); the
+        model may apply it in place (`retune`: the paper's kg and maxdisp). A viewer setting (the
+        poke's strength) takes effect at the next use."""
+        control = self.controls()[name]
+        if not control.key:
+            self.settings[name] = value
+            return
+        section, key = control.key
+        setattr(getattr(self.preset, section), key, value)
+        retune = self.model.retune
+        if section == "mesh" or self.diverged or retune is None or not retune(
+                self.driver.integrator, self.preset, self.driver.scene, self.start):
+            self.rebuild()  # a new mesh or new constants: built exactly as `tifluid run` builds it
         self.reset()
 
+    def controls(self) -> dict:
+        """name -> Control: the model's sliders that the preset has (the paper's depend on its mode)."""
+        has = lambda c: not c.when or getattr(getattr(self.preset, c.when[0]), c.when[1]) == c.when[2]
+        return {c.name: c for c in self.model.capabilities.controls if has(c)}
+
     def param_names(self) -> tuple:
-        return tuple(NORMALISED_SLIDERS) if self.preset.forces.mode == "normalised" else RAW_SLIDERS
+        return tuple(self.controls())
 
     def param(self, name: str) -> float:
-        from tifluid.models.paper import constants as model
-
-        f = self.preset.forces
-        if name == "radius":
-            return self.preset.mesh.radius
-        if name == "sigma" and f.sigma is None:
-            return model.default_sigma(self.faces)
-        return getattr(f, name)
+        control = self.controls()[name]
+        if not control.key:
+            return self.settings[name]
+        value = getattr(getattr(self.preset, control.key[0]), control.key[1])
+        return control.auto(self.preset, self.faces) if value is None and control.auto else value
 
     def poke(self) -> None:
-        """A random smooth bump, a Gaussian of the distance to a random vertex. Relaxations: every
-        vertex moves along its normal, up to a third of the radius, in or out. The liquid: the bump
-        is a velocity impulse (added to φ), whose peak surface speed is about R·ω₂, so the drop wobbles."""
+        """A random smooth bump, a Gaussian of the distance to a random vertex. By default every
+        vertex moves along its normal, up to a third of the radius, in or out; a model may poke its
+        own way (registry.Model.poke; the liquid: a velocity impulse added to φ, whose peak surface
+        speed is about R·ω₂, so the drop wobbles), scaled by a `poke` setting where it has one."""
         state = self.driver.state
         v = state.x
         size = float(np.linalg.norm(v - v.mean(axis=0), axis=1).mean())
         centre = v[self.rng.integers(len(v))]
         sign = self.rng.choice((-1.0, 1.0))
         bump = np.exp(-((v - centre) ** 2).sum(axis=1) / (2 * (0.4 * size) ** 2))
-        if state.phi is not None:
-            f = self.preset.fluid
-            omega2 = math.sqrt(8 * f.surface_tension / (f.density * size**3))  # Rayleigh's l = 2
-            state.phi = state.phi + sign * self.rng.uniform(0.1, 0.2) * size**2 * omega2 * bump
+        if self.model.poke is not None:
+            state = self.model.poke(state, self.preset, bump, size, sign, self.rng, self.settings.get("poke", 1.0))
+            state.held = {}  # a new start: the momenta from the poked φ, the energy check again
             self.driver.load(state)
         else:
             height = sign * self.rng.uniform(0.15, 0.33) * size
-            self._load(v + vertex_normals(v, self.faces) * (height * bump)[:, None], step=state.step)
+            self._load(v + vertex_normals(v, self.faces) * (height * bump)[:, None], step=state.step, time=state.time)
         self.poked = True
         self.metrics = self.measure()
 
@@ -249,7 +253,7 @@ class Viewer:
         cam = self.camera
         return {"frame": self.frame, "step": self.driver.state.step, "paused": self.paused, "poked": self.poked,
                 "diverged": self.diverged, "metrics": self.measure(),
-                "constants": getattr(self.driver.integrator, "constants", {}),
+                "constants": self.driver.integrator.constants,
                 "params": {name: self.param(name) for name in self.param_names()},
                 "camera": {"azimuth": cam.azimuth, "elevation": cam.elevation, "distance": cam.distance,
                            "fov": cam.fov},
@@ -261,18 +265,17 @@ class Viewer:
 
 
 def slider_specs(viewer: Viewer) -> dict:
-    """name -> (min, max, step) of the sliders the preset's force mode has."""
-    if viewer.param_names() == tuple(NORMALISED_SLIDERS):
-        specs = dict(NORMALISED_SLIDERS)
-        if viewer.preset.forces.model == "paper":  # the paper's droplet must fit its clamping box
-            lo, hi, step = specs["radius"]
-            fits = build.largest_radius(viewer.preset) // step * step
-            specs["radius"] = (lo, max(lo, min(hi, fits)), step)
-        return specs
+    """name -> (min, max, step) of the model's sliders that the preset has."""
     specs = {}
-    for name in RAW_SLIDERS:  # raw constants have no natural scale: 1/100 of the value up to 4x it
-        step = 10.0 ** math.floor(math.log10(viewer.param(name) / 100))
-        specs[name] = (step, round(4 * viewer.param(name), _digits(step)), step)
+    for name, control in viewer.controls().items():
+        if control.range is None:  # raw constants have no natural scale: 1/100 of the value up to 4x it
+            step = 10.0 ** math.floor(math.log10(viewer.param(name) / 100))
+            specs[name] = (step, round(4 * viewer.param(name), _digits(step)), step)
+            continue
+        lo, hi, step = control.range
+        if control.key == ("mesh", "radius") and viewer.model.capabilities.box:  # the droplet must fit its box
+            hi = max(lo, min(hi, build.largest_radius(viewer.preset) // step * step))
+        specs[name] = (lo, hi, step)
     return specs
 
 
@@ -454,9 +457,6 @@ def view(preset: Preset, out: Path = Path("out"), script: Path | None = None,
 
 def check_display() -> None:
     """BadInput (one line, exit 2) unless an X server answers: ti.GUI would print C++ errors instead."""
-    import ctypes
-    import ctypes.util
-
     name = os.environ.get("DISPLAY")
     hint = "the viewer needs an X11 window; render headless with `tifluid run PRESET` instead"
     if not name:

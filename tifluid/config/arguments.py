@@ -12,6 +12,7 @@ import numbers
 import numpy as np
 
 from tifluid.core.errors import BadInput
+from tifluid.core.topology import edges
 
 DTYPES = ("f32", "f64")
 ARCHS = ("cpu", "gpu")
@@ -83,8 +84,6 @@ def check_edge_inv_ke(edge_inv_ke, faces: np.ndarray):
     """None, or one finite 1/ke >= 0 per edge of `meshes.edges(faces)`, as float64."""
     if edge_inv_ke is None:
         return None
-    from tifluid.geometry.meshes import edges
-
     n_edges = len(edges(faces))
     w = _array("edge_inv_ke", edge_inv_ke)
     if w.ndim != 1 or len(w) != n_edges:

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import difflib
+import importlib.resources
 import json
 import math
 import re
@@ -22,7 +23,8 @@ else:  # pragma: no cover
 
 from tifluid.io import files as fileio
 from tifluid.core.errors import BadInput
-from tifluid.config.schema import MESH_KINDS, MODELS, SECTIONS, Droplet, Fluid, Forces, Mesh, Output, Render, Run, Wall, spec
+from tifluid.config.schema import MESH_KINDS, SECTIONS, Droplet, Fluid, Forces, Mesh, Output, Render, Run, Wall, spec  # noqa: F401
+from tifluid.models import registry
 
 
 
@@ -34,9 +36,7 @@ def _preset_dir() -> Path:
     if (root / "presets").is_dir() and 'name = "tifluid"' in _text(root / "pyproject.toml"):
         return root / "presets"
     try:
-        from importlib.resources import files
-
-        return Path(str(files("tifluid") / "presets_data"))  # a plain folder in an installed tifluid
+        return Path(str(importlib.resources.files("tifluid") / "presets_data"))  # a plain folder in an installed tifluid
     except (ImportError, TypeError):  # pragma: no cover
         return root / "presets"
 
@@ -188,6 +188,10 @@ def from_dict(data: dict, source: str = "<preset>", base_dir: str | Path = ".") 
     sections = {name: _section(cls, data.get(name, {}), f"{source}: [{name}]") for name, cls in SECTIONS.items()}
     preset = Preset(name=name, description=data.get("description", ""),
                     source=source, base_dir=str(base_dir), **sections)
+    try:
+        registry.get(preset.forces.model)  # one of the registered models (plugins included)
+    except BadInput as exc:
+        raise BadInput(f"{source}: {exc}") from None
     _check_mesh(preset, data.get("mesh", {}))
     if "droplets" in data:
         preset.droplets = _droplets(preset, data["mesh"] if isinstance(data.get("mesh"), dict) else {},
@@ -205,10 +209,10 @@ MAX_WALLS = 6
 def _walls(preset: Preset, entries) -> list:
     if not isinstance(entries, list) or not all(isinstance(e, dict) for e in entries) or len(entries) > MAX_WALLS:
         raise BadInput(f"{preset.source}: walls: expected at most {MAX_WALLS} [[walls]] tables, got {shown(entries)}")
-    if entries and preset.forces.model != "surface-tension":
-        raise BadInput(f"{preset.source}: [[walls]]: walls with a contact angle need [forces] model = "
-                       f"\"surface-tension\" (the paper's model has its [run] box clamp; the liquid has no walls "
-                       f"yet), got model = {preset.forces.model!r}")
+    if entries and not registry.get(preset.forces.model).capabilities.walls:
+        need = " or ".join(json.dumps(m.name) for m in registry.models() if m.capabilities.walls)
+        raise BadInput(f"{preset.source}: [[walls]]: walls with a contact angle need [forces] model = {need} "
+                       f"(the {preset.forces.model} model has no walls), got model = {preset.forces.model!r}")
     walls = []
     for k, entry in enumerate(entries):
         w = _section(Wall, entry, f"{preset.source}: [[walls]] {k}")

@@ -1,9 +1,18 @@
 """The preset schema: every section a preset may have, as dataclasses whose fields carry their
 default, range or choices and a one-line doc (`spec`). tifluid.config.presets reads, checks and writes
-presets against it."""
+presets against it.
+
+[forces], [fluid] and [run] are assembled: the keys every model shares (the Core* classes below),
+then each registered model's own keys (tifluid.models.registry; the paper's constants and box, the
+liquid's time step and upkeep), so that a model plugin brings its keys with it.
+"""
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import dataclasses
+from dataclasses import dataclass
+
+from tifluid.config.fields import spec
+from tifluid.models import registry
 
 MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and perturb
     "octasphere": ("level",), "icosphere": ("subdivisions",), "uv_sphere": ("rings", "segments"),
@@ -14,14 +23,6 @@ MESH_KINDS = {  # kind -> the [mesh] keys it uses, beside kind, radius and pertu
 }
 # Limits checked before anything is read or parsed: a preset is a few kB of TOML, never a
 # device, a FIFO or a gigabyte; nothing in it is nested more than a few levels.
-
-def spec(default, *, range=None, choices=None, auto=False, doc=""):
-    """A preset key: its default, allowed range (lo, hi) or choices, and whether a word stands for
-    None: `auto=True` allows "auto", `auto="converge"` allows that word."""
-    factory = (lambda: list(default)) if isinstance(default, list) else None
-    meta = dict(range=range, choices=choices, auto="auto" if auto is True else auto, doc=doc)
-    return field(default_factory=factory, metadata=meta) if factory else field(default=default, metadata=meta)
-
 
 @dataclass
 class Mesh:
@@ -48,9 +49,6 @@ class Mesh:
     line_vertices: int = spec(0, range=(0, 100000), doc="cap: contact-line vertices (0: graded, at least 40)")
 
 
-MODELS = ("paper", "surface-tension", "liquid")
-
-
 @dataclass
 class Droplet(Mesh):
     """One `[[droplets]]` entry: the [mesh] keys (defaults from [mesh]) plus where it starts."""
@@ -69,65 +67,50 @@ class Wall:
 
 
 @dataclass
-class Forces:
-    model: str = spec("paper", choices=MODELS,
-                      doc="paper: Somlo's relaxation; surface-tension: least area at fixed volume; liquid: potential flow")
-    mode: str = spec("normalised", choices=("normalised", "raw"),
-                     doc="normalised: sigma/mu keep the radius; raw: the paper's kg, ke, maxdisp")
-    sigma: float | None = spec(None, range=(1e-6, 1.0), auto=True, doc="spring stiffness per step (auto: min(0.05, 0.5/max degree))")
-    mu: float = spec(0.2, range=(1e-6, 10.0), doc="step cap as a fraction of the edge length")
-    kg: float = spec(1.0, range=(1e-12, 1e12), doc="raw: repulsion constant")
-    ke: float = spec(1.0, range=(1e-12, 1e12), doc="raw: spring constant")
-    maxdisp: float = spec(0.05, range=(1e-12, 1e12), doc="raw: largest move per step")
+class CoreForces:
+    """[forces] keys of every model; the model's own follow (`Forces`)."""
+    model: str = spec("paper", doc="; ".join(f"{m.name}: {m.summary}" for m in registry.models()))
     upkeep: str = spec("remesh", choices=("off", "smooth", "remesh"),
                        doc="physical models: mesh upkeep (tangential smoothing; remesh: also isotropic "
                            "remeshing of a droplet whose smallest angle falls below 12 degrees)")
     merge: bool = spec(True, doc="physical models: droplets that touch become one (the paper's repel)")
     merge_gap: float = spec(0.5, range=(0.0, 10.0), doc="merge when surfaces come this close, in mean edge lengths")
-    split: bool = spec(True, doc="liquid: a neck thinner than split_radius is cut and both sides capped")
-    split_radius: float = spec(0.5, range=(0.0, 10.0), doc="that neck radius, in mean edge lengths")
-    smoothing: float = spec(0.0, range=(0.0, 0.5), doc="liquid: tangential smoothing of the vertices each step, as a "
-                                                       "fraction of the umbrella step (less in a step shorter than "
-                                                       "the capillary limit; φ moves with them; 0: off)")
-    follow: float = spec(1.0, range=(0.0, 1.0), doc="liquid: the fraction of the flow's tangential velocity the vertices "
-                                                 "follow (1: they are fluid particles; 0: normal motion only, φ corrected)")
-    neck_edges: int = spec(0, range=(0, 64), doc="liquid: remesh finer where the surface bends, this many edges to a full "
-                                                 "turn of its normal (so many around a thinning neck; down to a quarter of "
-                                                 "the start's edge; 0: off); the time step follows")
-    per_edge: bool = spec(False, doc="per-edge stiffness so the start (or its sphere) is force-free")
-    per_edge_project: bool = spec(True, doc="per-edge targets from the sphere of the mesh's own volume")
-    repulsion: str = spec("auto", choices=("direct", "barnes-hut", "auto"),
-                          doc="auto: direct below 6000 vertices, Barnes-Hut from there")
-    theta: float = spec(0.5, range=(0.0, 0.95), doc="Barnes-Hut opening angle (0: exact)")
 
 
 @dataclass
-class Fluid:
-    """Physical models, SI units."""
+class CoreFluid:
     surface_tension: float = spec(0.072, range=(1e-9, 1e3), doc="γ in N/m (water 0.072)")
     density: float = spec(1000.0, range=(1e-6, 1e6), doc="ρ in kg/m³ (water 1000)")
     viscosity: float = spec(0.0, range=(0.0, 1.0), doc="kinematic ν in m²/s (0: inviscid; water 1e-6)")
-    squeeze_mode: int = spec(0, range=(0, 8), doc="liquid: start with an l-mode velocity potential (0: none)")
-    squeeze_speed: float = spec(0.0, range=(-1e3, 1e3), doc="liquid: its peak surface speed in m/s")
-    filter: float = spec(0.0, range=(0.0, 0.99), doc="liquid: mild smoothing of φ against spurious modes (0: off)")
 
 
 @dataclass
-class Run:
+class CoreRun:
     steps: int | None = spec(100, range=(0, 10**8), auto="converge",
                              doc='steps, or "converge" (statics: until the tolerance, at most max_steps)')
     max_steps: int = spec(5000, range=(1, 10**8), doc='the cap of steps = "converge"')
     tolerance: float = spec(1e-8, range=(1e-15, 1.0), doc="statics: relative area change (or normal speed) to stop at")
-    dt: float | None = spec(None, range=(1e-12, 1e3), auto=True, doc="liquid: time step in s (auto: cfl x capillary limit)")
-    cfl: float = spec(0.5, range=(0.01, 1.0), doc="liquid: fraction of the capillary time-step limit")
     duration: float | None = spec(None, range=(1e-9, 1e6), auto="none", doc="liquid: simulated seconds (sets the steps)")
     seed: int = spec(0, range=(0, 2**32 - 1))
     dtype: str = spec("f32", choices=("f32", "f64"))
     arch: str = spec("cpu", choices=("cpu", "gpu"))
-    box: list = spec([8.0, 8.0, 8.0], range=(1e-9, 1e12), doc="W, H, D of the clamping box, centred")
     threads: int = spec(0, range=(0, 1024), doc="CPU threads (0: all)")
     start: str = spec("", doc="start from this state file (tifluid view saves one), relative to the preset")
     checkpoint_every: int = spec(0, range=(0, 10**8), doc="save the state every k steps for --resume (0: never)")
+
+
+def assembled(name: str, core, doc: str):
+    """The dataclass of a section: `core`'s keys, then every registered model's keys of it."""
+    own = {f.name for f in dataclasses.fields(core)}
+    keys = [key for key in registry.preset_keys(name.lower()) if key[0] not in own]
+    cls = dataclasses.make_dataclass(name, keys, bases=(core,), namespace={"__doc__": doc})
+    cls.__module__ = __name__
+    return cls
+
+
+Forces = assembled("Forces", CoreForces, "[forces]: how the model moves the surface")
+Fluid = assembled("Fluid", CoreFluid, "Physical models, SI units.")
+Run = assembled("Run", CoreRun, "[run]: how long, how precise, on what")
 
 
 @dataclass

@@ -5,6 +5,10 @@ vertices `vertex_ranges[d]` (contiguous) and the faces `face_ranges[d]`. Everyth
 needs to gather per vertex is derived once and cached: unique edges, the neighbour CSR (with
 each entry's edge index), and the vertex -> incident-face CSR (with the corner the vertex is in).
 A remesh, merge or split makes a new Topology; nothing here ever changes in place.
+
+The connectivity of a face array alone (half edges, unique edges, neighbour lists, the vertex
+adjacency matrix, an open mesh's rim edges and loops, whether it is closed) are the plain functions
+below: the one home of each, for Topology and for the geometry above it.
 """
 from __future__ import annotations
 
@@ -12,8 +16,76 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
+import scipy.sparse as sp
 
-from tifluid.geometry import meshes
+
+def half_edges(faces) -> np.ndarray:
+    """(3F, 2) the directed edges of the faces in order: face f's (0→1, 1→2, 2→0) are rows 3f..3f+2."""
+    return np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+
+
+def edges(faces) -> np.ndarray:
+    """Unique undirected edges (E, 2) int32, each as (low, high), sorted."""
+    return np.unique(np.sort(half_edges(faces), axis=1), axis=0).astype(np.int32)
+
+
+def neighbour_csr(n: int, edge_list):
+    """Compressed neighbour lists: `offsets` (n+1,), `neighbours` (2E,), `edge_of` (2E,) the edge
+    index of each entry. Vertex i's neighbours are neighbours[offsets[i]:offsets[i+1]]."""
+    edge_list = np.asarray(edge_list)
+    src = np.concatenate([edge_list[:, 0], edge_list[:, 1]])
+    dst = np.concatenate([edge_list[:, 1], edge_list[:, 0]])
+    eid = np.concatenate([np.arange(len(edge_list))] * 2)
+    order = np.lexsort((dst, src))
+    offsets = np.zeros(n + 1, np.int32)
+    np.cumsum(np.bincount(src, minlength=n), out=offsets[1:])
+    return offsets, dst[order].astype(np.int32), eid[order].astype(np.int32)
+
+
+def vertex_adjacency(n: int, edge_list) -> sp.csr_matrix:
+    """(n, n) the symmetric 0/1 adjacency matrix of the undirected `edge_list` (E, 2), as float64."""
+    e = np.asarray(edge_list)
+    return sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
+
+
+def boundary_edges(faces) -> np.ndarray:
+    """(B, 2) int32 the directed edges used by one face only, in face order (an open mesh's rim)."""
+    directed = half_edges(faces)
+    _, inverse, counts = np.unique(np.sort(directed, axis=1), axis=0, return_inverse=True, return_counts=True)
+    return directed[counts[inverse.ravel()] == 1].astype(np.int32)
+
+
+def boundary_loops(faces) -> tuple:
+    """Each rim as an ordered vertex loop (int64), edges running as in the faces, starting at its
+    smallest vertex, the loops in the order of those; () if closed. ValueError on a pinched rim
+    (a vertex starting two rim edges).
+
+    gpytoolbox.boundary_loops walks them; it starts each loop at an arbitrary vertex of it and
+    lists the loops in its own order, so both are put in the order above (then the loops are the
+    ones a plain walk of `boundary_edges` gives, to the bit)."""
+    import gpytoolbox  # slow to import: only where a rim is looked for
+
+    rim = boundary_edges(faces)
+    if len(np.unique(rim[:, 0])) != len(rim):
+        raise ValueError("topology: a boundary vertex starts two rim edges (a pinched rim)")
+    if len(rim) == 0:
+        return ()
+    loops = gpytoolbox.boundary_loops(np.asarray(faces), allow_wrong_orientations=False)
+    loops = [np.roll(np.asarray(loop, np.int64), -int(np.argmin(loop))) for loop in loops]
+    return tuple(sorted(loops, key=lambda loop: loop[0]))
+
+
+def closedness_problem(faces) -> str | None:
+    """What keeps `faces` from being closed and consistently wound (every edge used once in each
+    direction), or None if nothing does."""
+    directed = half_edges(faces)
+    _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+    if (counts != 2).any():
+        return (f"not watertight ({int((counts != 2).sum())} edges not shared by exactly two faces); "
+                "expected a closed surface")
+    if len(np.unique(directed, axis=0)) != len(directed):
+        return "faces are not consistently wound; expected every edge used once in each direction"
+    return None
 
 
 @dataclass(frozen=True, eq=False)
@@ -71,12 +143,12 @@ class Topology:
 
     @cached_property
     def edges(self) -> np.ndarray:
-        return meshes.edges(self.faces)
+        return edges(self.faces)
 
     @cached_property
     def neighbour_csr(self):
-        """(offsets, neighbours, edge_of): meshes.neighbour_csr of this topology."""
-        return meshes.neighbour_csr(self.n_vertices, self.edges)
+        """(offsets, neighbours, edge_of): `neighbour_csr` of this topology."""
+        return neighbour_csr(self.n_vertices, self.edges)
 
     @cached_property
     def vertex_faces(self):
@@ -91,10 +163,7 @@ class Topology:
     @cached_property
     def boundary_edges(self) -> np.ndarray:
         """(B, 2) directed edges used by one face only (an open mesh's rim, e.g. a contact line)."""
-        directed = self.faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        key = np.sort(directed, axis=1)
-        _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-        return directed[counts[inverse.ravel()] == 1].astype(np.int32)
+        return boundary_edges(self.faces)
 
     @cached_property
     def boundary_vertices(self) -> np.ndarray:
@@ -102,15 +171,5 @@ class Topology:
 
     @cached_property
     def boundary_loops(self) -> tuple:
-        """Each rim as an ordered vertex loop (int64 array), edges running as in the faces; () if closed."""
-        nxt = dict(self.boundary_edges.tolist())
-        if len(nxt) != len(self.boundary_edges):
-            raise ValueError("topology: a boundary vertex starts two rim edges (a pinched rim)")
-        loops, left = [], set(nxt)
-        while left:
-            loop = [min(left)]
-            while nxt[loop[-1]] != loop[0]:
-                loop.append(nxt[loop[-1]])
-            left -= set(loop)
-            loops.append(np.array(loop, np.int64))
-        return tuple(loops)
+        """`boundary_loops` of this topology: each rim as an ordered vertex loop; () if closed."""
+        return boundary_loops(self.faces)

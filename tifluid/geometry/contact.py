@@ -20,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from tifluid.geometry.meshes import cap_radius
+from tifluid.core.topology import edges, vertex_adjacency
+from tifluid.geometry.meshes import cap_radius, equal_volume_area
 
 
 def cap_energy(theta_deg: float, volume: float) -> float:
@@ -31,10 +32,7 @@ def cap_energy(theta_deg: float, volume: float) -> float:
 
 def _two_rings(faces, n):
     """(N, N) boolean sparse: i's neighbours and theirs (i itself included)."""
-    f = np.asarray(faces)
-    e = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    A = sp.coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    A = ((A + A.T + sp.eye(n)) > 0).astype(np.float64)
+    A = ((vertex_adjacency(n, edges(faces)) + sp.eye(n)) > 0).astype(np.float64)
     return (A @ A).tocsr()
 
 
@@ -78,7 +76,7 @@ def ideal_energies(wetting, volumes) -> np.ndarray:
     """Per droplet: the energy over γ of its ideal shape: the exact cap on its one wall, else
     the sphere of its volume (a drop on several walls too)."""
     volumes = np.asarray(volumes, np.float64)
-    out = 4 * np.pi * (3 * volumes / (4 * np.pi)) ** (2 / 3)
+    out = equal_volume_area(volumes)
     walls_of = {}
     for c in wetting.contacts:
         walls_of.setdefault(c.droplet, []).append(c.wall)

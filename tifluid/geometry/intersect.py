@@ -1,4 +1,4 @@
-"""Segment, ray and triangle-pair queries on triangle meshes, plain numpy + a scipy cKDTree.
+"""Segment, ray, triangle-pair and nearest-vertex queries on triangle meshes, plain numpy + a scipy cKDTree.
 
 What the topology surgery (`tifluid.surgery.merge_split`) checks a mesh with: does a surface pass through
 itself or through another droplet (`self_intersections`), and how thick is the liquid behind each
@@ -33,6 +33,11 @@ def segment_hits(p0, p1, a, b, c, inset: float = 0.0) -> np.ndarray:
     lo, hi = inset, 1.0 - inset
     hit = ok & (u >= lo) & (v >= lo) & (u + v <= hi) & (t >= lo) & (t <= hi)
     return np.where(hit, t, np.nan)
+
+
+def nearest_vertices(points, queries) -> np.ndarray:
+    """(M,) for each of the `queries` (M, 3), the index of the nearest of `points` (N, 3)."""
+    return cKDTree(points).query(queries)[1]
 
 
 def _bounding_spheres(x, faces):

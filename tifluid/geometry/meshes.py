@@ -2,19 +2,22 @@
 
 Every function returns `(vertices, faces)`: float64 (N, 3) and int32 (F, 3), wound
 counter-clockwise seen from outside (outward normals), watertight, one component; except `spherical_cap`, a drop on a wall: an open disk whose
-rim lies on z = 0 (`on_plane` moves it onto any wall). Topology helpers (`edges`, `neighbour_csr`) are plain numpy too.
+rim lies on z = 0 (`on_plane` moves it onto any wall). The connectivity helpers `edges` and
+`neighbour_csr` live in tifluid.core.topology (and are importable from here too); mesh files are
+read by tifluid.io.mesh_files.
 """
 from __future__ import annotations
 
-import logging
-import os
-import warnings
-from contextlib import contextmanager
-from pathlib import Path
-
 import numpy as np
+from numpy.polynomial import legendre
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 
 from tifluid.core.errors import BadInput
+from tifluid.core.topology import closedness_problem, edges, half_edges
+from tifluid.core.topology import neighbour_csr  # noqa: F401  (meshes.neighbour_csr, as the solver calls it)
+from tifluid.geometry.faces import face_determinants, face_normals_unnormalised
+from tifluid.geometry.vectors import cross_matrix
 
 def _out(vertices, faces):
     return np.ascontiguousarray(vertices, dtype=np.float64), np.ascontiguousarray(faces, dtype=np.int32)
@@ -24,7 +27,7 @@ def _subdivide(vertices, faces, times: int, onto_sphere: bool):
     """Split every triangle into four at its edge midpoints, `times` times."""
     v, f = np.asarray(vertices, np.float64), np.asarray(faces, np.int64)
     for _ in range(times):
-        corner_pairs = np.sort(f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        corner_pairs = np.sort(half_edges(f), axis=1)
         pairs, mid = np.unique(corner_pairs, axis=0, return_inverse=True)
         mid = mid.reshape(-1, 3) + len(v)  # the new vertex on edges ab, bc, ca of each face
         v = np.vstack([v, (v[pairs[:, 0]] + v[pairs[:, 1]]) / 2])
@@ -103,23 +106,6 @@ def ellipsoid(a: float = 1.0, b: float = 1.0, c: float = 2.0, subdivisions: int 
     return _out(v * np.array([a, b, c], float), f)
 
 
-MAX_FILE_BYTES = 1 << 30  # a binary STL of 20 M triangles
-
-
-@contextmanager
-def quiet_libraries():
-    """No numpy or trimesh warning reaches the user: what is wrong with a file is one BadInput line."""
-    log = logging.getLogger("trimesh")
-    level = log.level
-    log.setLevel(logging.CRITICAL + 1)
-    try:
-        with warnings.catch_warnings(), np.errstate(all="ignore"):
-            warnings.simplefilter("ignore")
-            yield
-    finally:
-        log.setLevel(level)
-
-
 BLOB_BUMPS = ((1, 0, 0), (0, 1, 0), (0, 0, -1), (-0.6, -0.6, 0.5))
 
 
@@ -129,44 +115,6 @@ def blob(subdivisions: int = 3, height: float = 0.6):
     v, f = icosphere(subdivisions)
     bumps = sum(height * np.maximum(0, v @ (np.array(d, float) / np.linalg.norm(d))) ** 8 for d in BLOB_BUMPS)
     return _out(v * (1 + bumps)[:, None], f)
-
-
-def load(path: str | os.PathLike):
-    """Read any closed mesh trimesh reads (OBJ, PLY, STL, GLB, OFF) and validate it."""
-    from tifluid.io.files import check_regular_file
-
-    path = Path(path)
-    try:
-        check_regular_file(path, MAX_FILE_BYTES, "a mesh file")
-    except (FileNotFoundError, NotADirectoryError):
-        raise BadInput(f"{path}: mesh file not found") from None
-    except OSError as exc:
-        raise BadInput(f"{path}: cannot read the mesh file ({exc.strerror or exc})") from None
-    if path.stat().st_size == 0:
-        raise BadInput(f"{path}: mesh file is empty")
-    import trimesh  # imported here: it takes half a second, and generated meshes don't need it
-
-    with quiet_libraries():
-        try:
-            mesh = trimesh.load(path, force="mesh", process=False)
-        except Exception as exc:  # trimesh raises many types for unreadable files
-            raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-        if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
-            raise BadInput(f"{path}: holds no triangles; expected a closed triangle mesh")
-        if not np.isfinite(mesh.vertices).all():  # before processing, which would drop them silently
-            bad = int(np.argwhere(~np.isfinite(mesh.vertices))[0, 0])
-            raise BadInput(f"{path}: vertex {bad} has a non-finite coordinate; expected finite numbers")
-        if mesh.faces.min() < 0 or mesh.faces.max() >= len(mesh.vertices):
-            raise BadInput(f"{path}: a face refers to a vertex outside 0..{len(mesh.vertices) - 1}")
-        try:
-            mesh.process()  # merge the duplicate corners of STL-like formats
-        except Exception as exc:  # trimesh on a damaged file
-            raise BadInput(f"{path}: not a readable mesh ({type(exc).__name__}: {exc})".splitlines()[0]) from None
-        vertices, faces = _out(mesh.vertices, mesh.faces)
-        validate(vertices, faces, source=str(path))
-    if signed_volume(vertices, faces) < 0:  # consistently wound but inside-out: turn it round
-        faces = np.ascontiguousarray(faces[:, ::-1])
-    return vertices, faces
 
 
 def validate(vertices, faces, source: str = "mesh") -> None:
@@ -181,8 +129,7 @@ def validate(vertices, faces, source: str = "mesh") -> None:
         raise BadInput(f"{source}: vertex {bad} has a non-finite coordinate; expected finite numbers")
     if faces.min() < 0 or faces.max() >= len(vertices):
         raise BadInput(f"{source}: a face refers to a vertex outside 0..{len(vertices) - 1}")
-    tri = vertices[faces]
-    area2 = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    area2 = np.linalg.norm(face_normals_unnormalised(vertices, faces), axis=1)
     scale = np.ptp(vertices, axis=0).max()
     degenerate = np.flatnonzero(area2 <= 1e-12 * scale**2)
     if len(degenerate):
@@ -190,14 +137,9 @@ def validate(vertices, faces, source: str = "mesh") -> None:
                        f"{len(degenerate)} such faces in all")
     if len(np.unique(np.sort(faces, axis=1), axis=0)) != len(faces):
         raise BadInput(f"{source}: has duplicate faces; expected each triangle once")
-    # Each directed edge once and its reverse once: closed (watertight) and consistently wound.
-    directed = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    undirected, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
-    if (counts != 2).any():
-        raise BadInput(f"{source}: not watertight ({int((counts != 2).sum())} edges not shared by exactly "
-                       "two faces); expected a closed surface")
-    if len(np.unique(directed, axis=0)) != len(directed):
-        raise BadInput(f"{source}: faces are not consistently wound; expected every edge used once in each direction")
+    problem = closedness_problem(faces)  # each directed edge once and its reverse once
+    if problem:
+        raise BadInput(f"{source}: {problem}")
     used = np.unique(faces)
     if len(used) != len(vertices):
         raise BadInput(f"{source}: {len(vertices) - len(used)} vertices belong to no face")
@@ -206,9 +148,7 @@ def validate(vertices, faces, source: str = "mesh") -> None:
         raise BadInput(f"{source}: non-manifold vertex {pinched[0]} (the faces around it form "
                        f"more than one fan; {len(pinched)} such vertices in all); expected a surface "
                        "that is a disc around every vertex")
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
+    undirected = edges(faces)
     graph = coo_matrix((np.ones(len(undirected)), tuple(undirected.T)), shape=(len(vertices),) * 2)
     count = connected_components(graph, directed=False)[0]
     if count != 1:
@@ -222,9 +162,6 @@ def non_manifold_vertices(faces) -> np.ndarray:
     Corners (face, vertex) are joined across each edge: corner i of face f and the corner at the
     same vertex of the face across edge (i, i+1). A manifold vertex's corners form one group.
     """
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
-
     faces = np.asarray(faces, np.int64)
     n = int(faces.max()) + 1
     start, end = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)  # half-edge 3f+i: corner i -> i+1
@@ -241,33 +178,12 @@ def non_manifold_vertices(faces) -> np.ndarray:
 
 
 def signed_volume(vertices, faces) -> float:
-    tri = np.asarray(vertices, float)[faces]
-    return float(np.einsum("ij,ij->i", tri[:, 0], np.cross(tri[:, 1], tri[:, 2])).sum() / 6.0)
-
-
-def edges(faces) -> np.ndarray:
-    """Unique undirected edges (E, 2) int32, each as (low, high), sorted."""
-    e = np.sort(np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
-    return np.unique(e, axis=0).astype(np.int32)
-
-
-def neighbour_csr(n: int, edge_list):
-    """Compressed neighbour lists: `offsets` (n+1,), `neighbours` (2E,), `edge_of` (2E,) the edge
-    index of each entry. Vertex i's neighbours are neighbours[offsets[i]:offsets[i+1]]."""
-    edge_list = np.asarray(edge_list)
-    src = np.concatenate([edge_list[:, 0], edge_list[:, 1]])
-    dst = np.concatenate([edge_list[:, 1], edge_list[:, 0]])
-    eid = np.concatenate([np.arange(len(edge_list))] * 2)
-    order = np.lexsort((dst, src))
-    offsets = np.zeros(n + 1, np.int32)
-    np.cumsum(np.bincount(src, minlength=n), out=offsets[1:])
-    return offsets, dst[order].astype(np.int32), eid[order].astype(np.int32)
+    return float(face_determinants(vertices, faces).sum() / 6.0)
 
 
 def vertex_normals(vertices, faces) -> np.ndarray:
     """(N, 3) unit area-weighted vertex normals (outward for outward winding)."""
-    tri = np.asarray(vertices, np.float64)[faces]
-    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    n = face_normals_unnormalised(vertices, faces)
     out = np.zeros((len(vertices), 3))
     for k in range(3):
         np.add.at(out, np.asarray(faces)[:, k], n)
@@ -281,8 +197,6 @@ def edge_lengths(vertices, faces) -> np.ndarray:
 
 def legendre_mode(vertices, l: int, amplitude: float, axis=(0.0, 0.0, 1.0)) -> np.ndarray:
     """Each vertex moved radially about the origin: r -> r(1 + amplitude·P_l(cos θ)), θ from `axis`."""
-    from numpy.polynomial import legendre
-
     v = np.asarray(vertices, np.float64)
     r = np.linalg.norm(v, axis=1)
     cos = v @ (np.asarray(axis, float) / np.linalg.norm(axis)) / np.where(r > 0, r, 1)
@@ -293,7 +207,7 @@ def solid_moments(vertices, faces):
     """Volume, centroid and second-moment tensor about the centroid of the enclosed solid."""
     tri = np.asarray(vertices, np.float64)[faces]
     a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    det = np.einsum("ij,ij->i", a, np.cross(b, c))
+    det = face_determinants(vertices, faces)
     volume = det.sum() / 6
     s = a + b + c
     centroid = det @ s / (24 * volume)
@@ -305,8 +219,18 @@ def solid_moments(vertices, faces):
 def normalised(vertices, faces, radius: float = 1.0):
     """The mesh centred on its solid centroid and scaled to the radius of a sphere of equal volume."""
     volume, centroid, _ = solid_moments(vertices, faces)
-    equal_volume_radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
-    return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius), faces)
+    return _out((np.asarray(vertices, float) - centroid) * (radius / equal_volume_radius(volume)), faces)
+
+
+def equal_volume_radius(volume):
+    """The radius of the sphere of `volume` (a number or an array): (3V/4π)^(1/3)."""
+    return (3 * volume / (4 * np.pi)) ** (1 / 3)
+
+
+def equal_volume_area(volume):
+    """The area of the sphere of `volume`, 4πR² with R = equal_volume_radius(volume): the least
+    area that holds it."""
+    return 4 * np.pi * equal_volume_radius(volume) ** 2
 
 
 MIN_LINE_VERTICES = 40  # the issue's floor for a cap's contact line (the base at 150° is small)
@@ -427,7 +351,7 @@ def on_plane(vertices, point, normal):
     if np.linalg.norm(axis) < 1e-12:
         rotation = np.diag([1.0, np.sign(c), np.sign(c)])  # +z or a half turn about x
     else:
-        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        k = cross_matrix(axis)
         rotation = np.eye(3) + k + k @ k / (1 + c)  # Rodrigues: z onto n
     return np.asarray(vertices, np.float64) @ rotation.T + np.asarray(point, np.float64)
 

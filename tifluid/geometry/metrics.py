@@ -7,21 +7,22 @@ covariance calls a perfect UV sphere 1.37 when the solid is exactly round.
 import numpy as np
 
 from tifluid.geometry import meshes
-from tifluid.geometry.meshes import solid_moments  # noqa: F401  (tifluid.geometry.metrics.solid_moments, as before)
+from tifluid.geometry.faces import face_areas, face_normals_unnormalised
+from tifluid.geometry.meshes import equal_volume_area, solid_moments
 
 # Column order of metrics.csv.
 FIELDS = ("volume", "area", "sphericity", "axis_ratio", "pole_ratio", "radius_deviation",
           "edge_cv", "inverted_faces", "max_displacement")
 
 def surface_area(vertices, faces) -> float:
-    tri = np.asarray(vertices, np.float64)[faces]
-    return float(np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1).sum() / 2)
+    return float(face_areas(vertices, faces).sum())
 
 
 def shape_metrics(vertices, faces, previous=None, edges=None) -> dict:
     """Every metric of FIELDS as a plain float (inverted_faces an int).
 
-    - sphericity π^(1/3)(6V)^(2/3)/A: 1 for a sphere, less for anything else;
+    - sphericity π^(1/3)(6V)^(2/3)/A (the equal-volume sphere's area over A): 1 for a sphere,
+      less for anything else;
     - axis_ratio sqrt(max/min eigenvalue) of the solid's second moments: 1 when round;
     - pole_ratio sqrt(S_zz / mean(S_xx, S_yy)): > 1 prolate along z (a football), < 1 oblate;
     - radius_deviation std/mean of vertex distance from the centroid;
@@ -38,14 +39,13 @@ def shape_metrics(vertices, faces, previous=None, edges=None) -> dict:
     r = np.linalg.norm(v - centroid, axis=1)
     e = meshes.edges(faces) if edges is None else edges
     lengths = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
-    tri = v[faces]
-    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
-    outward = np.einsum("ij,ij->i", normals, tri.mean(axis=1) - centroid)
+    normals = face_normals_unnormalised(v, faces)
+    outward = np.einsum("ij,ij->i", normals, v[faces].mean(axis=1) - centroid)
     moved = 0.0 if previous is None else float(np.linalg.norm(v - np.asarray(previous), axis=1).max())
     return {
         "volume": float(volume),
         "area": area,
-        "sphericity": float(np.pi ** (1 / 3) * (6 * abs(volume)) ** (2 / 3) / area),
+        "sphericity": float(equal_volume_area(abs(volume)) / area),
         "axis_ratio": float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float("inf"),
         "pole_ratio": float(np.sqrt(S[2, 2] / ((S[0, 0] + S[1, 1]) / 2))),
         "radius_deviation": float(r.std() / r.mean()),

@@ -20,10 +20,12 @@ from __future__ import annotations
 import shutil
 import subprocess
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
 
+from tifluid.core.topology import boundary_edges
 from tifluid.geometry.meshes import signed_volume
 
 COMMAND = "evolver"
@@ -120,10 +122,7 @@ def wall_datafile(vertices, faces, contact_angle: float, volume: float) -> str:
     volume (Evolver's body volume is ∫ z dx dy over the faces). One body at `volume`."""
     v = np.asarray(vertices, np.float64)
     f = np.asarray(faces, np.int64)
-    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    key = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    rim = {tuple(e) for e in directed[counts[inverse.ravel()] == 1].tolist()}
+    rim = {tuple(e) for e in boundary_edges(f).tolist()}
     on_line = {i for e in rim for i in e}
     edges, loops = _edges_and_loops(f, rim)
     lines = [f"// written by tifluid: a drop on z = 0 at contact angle {contact_angle:g}, surface tension 1",
@@ -142,11 +141,6 @@ def wall_datafile(vertices, faces, contact_angle: float, volume: float) -> str:
 def seconds_to_run(datafile_text: str, script: str, cap: float) -> float | None:
     """Wall seconds of an Evolver process (start included) running `script` on the datafile;
     None if it failed or did not finish within `cap` seconds."""
-    import subprocess
-    import tempfile
-    import time
-    from pathlib import Path
-
     with tempfile.TemporaryDirectory(prefix="tifluid-evolver-") as tmp:
         folder = Path(tmp)
         (folder / "drop.fe").write_text(datafile_text)

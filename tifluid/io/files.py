@@ -16,6 +16,13 @@ import re
 import stat
 from pathlib import Path
 
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - no flock (Windows): folders are not locked
+    fcntl = None
+
+import numpy as np
+
 from tifluid.core.errors import BadInput
 
 _serial = itertools.count()  # next() on it is atomic under the GIL
@@ -80,6 +87,16 @@ def _rewrite_in_place(path: Path, data: bytes) -> bool:
 
 def write_text(path, text: str, in_place_when_full: bool = False) -> None:
     write_bytes(path, text.encode("utf-8"), in_place_when_full)
+
+
+def json_ready(value):
+    """`value` with the numpy scalars and arrays inside it (dicts, lists, tuples) made JSON numbers
+    and lists."""
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple, np.ndarray)):
+        return [json_ready(v) for v in value]
+    return value.item() if isinstance(value, np.generic) else value
 
 
 def write_json(path, obj) -> None:
@@ -150,9 +167,7 @@ def lock_folder(folder):
     in this process or another, gets BadInput naming the folder and that pid. The lock file is
     removed on release (and the folder too, if this call made it and it is still empty).
     """
-    try:
-        import fcntl
-    except ImportError:  # pragma: no cover - no flock (Windows): no lock
+    if fcntl is None:  # pragma: no cover - no flock (Windows): no lock
         yield
         return
     folder = Path(folder)

@@ -20,6 +20,8 @@ from concurrent.futures import ThreadPoolExecutor
 from fractions import Fraction
 from pathlib import Path
 
+import imageio.v3 as iio
+import imageio_ffmpeg
 import numpy as np
 
 from tifluid.core.errors import BadInput
@@ -56,8 +58,6 @@ def write_png(path, image) -> None:
 
 def read_png(path) -> np.ndarray:
     """An (H, W, 3) uint8 image back from a PNG (what `write_png` wrote)."""
-    import imageio.v3 as iio
-
     try:
         image = iio.imread(path)
     except (OSError, ValueError) as e:
@@ -94,8 +94,6 @@ class _Video:
     """
 
     def __init__(self, path: Path, size: tuple, fps: float):
-        import imageio_ffmpeg
-
         self.path = Path(path)
         self._rename = atomic_path(path)
         self._tmp = self._rename.__enter__()

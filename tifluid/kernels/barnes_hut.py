@@ -34,12 +34,13 @@ per node or per pair runs in Taichi kernels:
   accept it or finish a leaf: jump to its skip pointer). Leaves are summed directly; accepted leaves of
   a few points too, which is cheaper and exact.
 No atomics anywhere: each output is written once, by one thread in a fixed order, so reruns are
-bit-identical.
+bit-identical. The fields are rebuilt by every call, so all the repulsions of one size and dtype share
+one set (`runtime.Pool`), and the kernels compile once for them all.
 """
 
 import numpy as np
 
-from tifluid.kernels.runtime import check_stop, ti
+from tifluid.kernels.runtime import Pool, check_stop, ti
 
 MORTON_BITS = 21          # bits per axis: 3 * 21 = 63-bit keys
 DIRECT_MAX = 8            # an accepted cell of at most this many points is summed directly instead
@@ -199,6 +200,34 @@ def _traverse(spos: ti.template(), perm: ti.template(), start: ti.template(), en
 TARGETS_PER_CALL = 1 << 19  # about a second of traversal at most on 2 cores
 
 
+class _Tree:
+    """The fields of the repulsions of n points, each call's scratch: the points in Morton order (one
+    SNodeTree) and the octree's nodes, room for `capacity` of them (another)."""
+
+    def __init__(self, n: int, dtype, capacity: int):
+        fb = ti.FieldsBuilder()
+        self.spos = ti.Vector.field(3, dtype)   # positions in Morton order
+        self.perm = ti.field(ti.i32)            # sorted index -> vertex index
+        fb.dense(ti.i, n).place(self.spos)
+        fb.dense(ti.i, n).place(self.perm)
+        self._points_tree = fb.finalize()
+        fb = ti.FieldsBuilder()
+        self.start, self.end, self.skip = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
+        self.com, self.bmax2 = ti.Vector.field(3, dtype), ti.field(dtype)
+        self.quad, self.octu = ti.Vector.field(6, dtype), ti.Vector.field(10, dtype)
+        for f in (self.start, self.end, self.skip, self.com, self.bmax2, self.quad, self.octu):
+            fb.dense(ti.i, capacity).place(f)
+        self._nodes_tree = fb.finalize()
+        self.capacity = capacity
+
+    def destroy(self) -> None:
+        self._points_tree.destroy()
+        self._nodes_tree.destroy()
+
+
+_TREES = Pool(_Tree)  # (n, dtype), room (nodes,) -> the fields those repulsions share
+
+
 class BarnesHutRepulsion:
     """R_i = kg2 sum_j (p_i - p_j)/|p_i - p_j|^2 for n points in O(n log n); see the module docstring.
 
@@ -212,34 +241,15 @@ class BarnesHutRepulsion:
         if not 0.0 <= theta < 1.0:
             raise ValueError(f"theta must be in [0, 1), got {theta}")
         self.n, self.dtype, self.theta, self.leaf_size = int(n), dtype, float(theta), int(leaf_size)
-        fb = ti.FieldsBuilder()
-        self.spos = ti.Vector.field(3, dtype)   # positions in Morton order
-        self.perm = ti.field(ti.i32)            # sorted index -> vertex index
-        fb.dense(ti.i, self.n).place(self.spos)
-        fb.dense(ti.i, self.n).place(self.perm)
-        self._points_tree = fb.finalize()
-        self._nodes_tree = None
-        self.capacity = 0
         self.n_nodes = 0
+        self.room = max(64, self.n // 4)  # nodes: a shell with leaves of 16 needs ~n/6; a bigger tree gets 1.5x
         self._order = np.arange(self.n)
-        self._alloc_nodes(max(64, self.n // 4))  # a shell with leaves of 16 needs ~n/6
+        with _TREES.lock:
+            _TREES.share((self.n, self.dtype), (self.room,))
 
-    def _alloc_nodes(self, capacity: int) -> None:
-        """(Re)allocate the per-node fields; a tree that outgrows them gets 1.5x what it needs."""
-        if self._nodes_tree is not None:
-            self._nodes_tree.destroy()
-        fb = ti.FieldsBuilder()
-        dt = self.dtype
-        self.start, self.end, self.skip = ti.field(ti.i32), ti.field(ti.i32), ti.field(ti.i32)
-        self.com, self.quad, self.octu = ti.Vector.field(3, dt), ti.Vector.field(6, dt), ti.Vector.field(10, dt)
-        self.bmax2 = ti.field(dt)
-        for f in (self.start, self.end, self.skip, self.com, self.bmax2, self.quad, self.octu):
-            fb.dense(ti.i, capacity).place(f)
-        self._nodes_tree = fb.finalize()
-        self.capacity = capacity
-
-    def build(self, pos) -> None:
-        """Sort the points and build the octree with its moments (compute() does this every call)."""
+    def build(self, pos) -> _Tree:
+        """Sort the points and build the octree with its moments; returns the fields holding them
+        (compute() does this every call)."""
         p = pos.to_numpy().reshape(self.n, 3)
         keys = morton_keys(p)
         # sort starting from the last call's order: points move little between steps, so the keys come
@@ -248,26 +258,27 @@ class BarnesHutRepulsion:
         self._order = order
         start, end, skip = build_octree(keys[order], self.leaf_size)
         self.n_nodes = len(start)
-        if self.n_nodes > self.capacity:
-            self._alloc_nodes(self.n_nodes * 3 // 2)
-        self.spos.from_numpy(p[order])
-        self.perm.from_numpy(order.astype(np.int32))
-        for field, a in ((self.start, start), (self.end, end), (self.skip, skip)):
-            field.from_numpy(np.pad(a, (0, self.capacity - self.n_nodes)))
-        _moments(self.spos, self.start, self.end, self.com, self.bmax2, self.quad, self.octu, self.n_nodes)
+        if self.n_nodes > self.room:
+            self.room = self.n_nodes * 3 // 2
+        with _TREES.lock:
+            t = _TREES.share((self.n, self.dtype), (self.room,))
+            t.spos.from_numpy(p[order])
+            t.perm.from_numpy(order.astype(np.int32))
+            for field, a in ((t.start, start), (t.end, end), (t.skip, skip)):
+                field.from_numpy(np.pad(a, (0, t.capacity - self.n_nodes)))
+            _moments(t.spos, t.start, t.end, t.com, t.bmax2, t.quad, t.octu, self.n_nodes)
+        return t
 
     def compute(self, pos, out, kg2: float) -> None:
         """out[i] = R_i for positions pos (both ti.Vector.field(3, dtype, shape=(n,)))."""
         if pos.shape != (self.n,) or out.shape != (self.n,):
             raise ValueError(f"pos and out must have shape ({self.n},), got {pos.shape} and {out.shape}")
-        self.build(pos)
-        for k0 in range(0, self.n, TARGETS_PER_CALL):  # chunks: a pending signal waits no longer
-            check_stop()
-            _traverse(self.spos, self.perm, self.start, self.end, self.skip, self.com, self.bmax2, self.quad,
-                      self.octu, out, k0, min(self.n, k0 + TARGETS_PER_CALL), self.n_nodes, self.theta ** 2, kg2)
+        with _TREES.lock:  # the fields are the other repulsions' too: build and walk them in one go
+            t = self.build(pos)
+            for k0 in range(0, self.n, TARGETS_PER_CALL):  # chunks: a pending signal waits no longer
+                check_stop()
+                _traverse(t.spos, t.perm, t.start, t.end, t.skip, t.com, t.bmax2, t.quad, t.octu, out,
+                          k0, min(self.n, k0 + TARGETS_PER_CALL), self.n_nodes, self.theta ** 2, kg2)
 
     def close(self) -> None:
-        for tree in (self._points_tree, self._nodes_tree):
-            if tree is not None:
-                tree.destroy()
-        self._points_tree = self._nodes_tree = None
+        """Nothing to free: the fields stay for the other and the next repulsions of this size."""

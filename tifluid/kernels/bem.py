@@ -18,7 +18,8 @@ problem, so the matrices are per droplet (a block diagonal).
 q = S⁻¹Hφ is solved by GMRES (scipy), warm started from the last solution and right-preconditioned
 (so that its residual is the true one) by a lagged LU: a solve that needs more than REFACTOR
 iterations (the first, on Jacobi) factorises its S for the solves after it, which then take 3–6
-iterations for tens of steps while the shape moves little.
+iterations for tens of steps while the shape moves little. A resumed run rebuilds that LU, and
+the face clusters below, bit for bit from the positions they were made at (`lagged`, `restore`).
 BLAS runs on one thread there: the products are memory-bound, and OpenBLAS's threads slow down
 several-fold when the other core is busy.
 
@@ -40,6 +41,7 @@ from threadpoolctl import ThreadpoolController
 from tifluid.kernels.runtime import ti
 from tifluid.kernels.bem_quadrature import FAR, GAUSS_ORDER, NEAR, gauss01, rules
 from tifluid.core.errors import BadInput
+from tifluid.core.topology import Topology, half_edges
 
 MAX_VERTICES = 5000
 ROWS = 4         # rows the far-field pass computes together
@@ -213,7 +215,7 @@ def _clusters(points, size: int = 32):
 
 def _edge_faces(faces):
     """(edges (E, 2), offsets (E+1,), faces (2E,)): each unique edge and the faces along it, CSR."""
-    key = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+    key = np.sort(half_edges(faces), axis=1)
     edges, inverse = np.unique(key, axis=0, return_inverse=True)
     inverse = inverse.ravel()
     order = np.argsort(inverse, kind="stable")
@@ -274,16 +276,44 @@ class DtN:
         x = np.asarray(x)
         for b in self.blocks:
             v0, v1 = b["v"]
-            xd = np.ascontiguousarray(x[v0:v1], self._np)
-            self._face_data(xd, b["faces"], b["data"])
-            if b["order"] is None:    # clusters from the first shape; their bounds follow the motion
-                b["order"], b["starts"] = _clusters(b["data"][:, :3])
-                b["clusters"] = np.zeros((len(b["starts"]) - 1, 4), self._np)
-            self._edge_data(xd, b["edges"], b["edge_offsets"], b["edge_faces"], b["data"], b["edata"])
-            self._cluster_data(b["data"], b["order"], b["starts"], self.far, b["clusters"])
-            self._far_field(xd, b["edges"], b["edge_starts"], b["edata"], b["S"], b["H"])
-            self._assemble(xd, b["faces"], b["data"], b["order"], b["starts"], b["clusters"], self._gauss,
-                           self.near, self.far, b["S"], b["H"])
+            self._assemble_block(b, np.array(x[v0:v1], self._np, order="C"))
+
+    def lagged(self) -> list:
+        """Per droplet (order_x, lu_x): the positions its face clusters were grouped at and its lagged
+        LU was factorised at (None where not yet), all that `restore` needs to rebuild both."""
+        return [(b.get("order_x"), b.get("lu_x")) for b in self.blocks]
+
+    def restore(self, lagged) -> None:
+        """The clusters and lagged LUs that `lagged()` described, rebuilt bit for bit: the same
+        assembly at the same positions, factorised as a solve does. BadInput where the positions
+        (a checkpoint's, untrusted) give no usable factors."""
+        with _blas().limit(limits=1, user_api="blas"):
+            for d, (b, (order_x, lu_x)) in enumerate(zip(self.blocks, lagged)):
+                if order_x is not None:
+                    self._assemble_block(b, np.array(order_x, self._np, order="C"))
+                if lu_x is not None:
+                    self._assemble_block(b, np.array(lu_x, self._np, order="C"))
+                    self._factorise(b)
+                    if not (np.isfinite(b["lu"][0]).all() and np.diag(b["lu"][0]).all()):
+                        raise BadInput(f"droplet {d}: its lagged LU's positions give a singular matrix; "
+                                       "the file is damaged (start without it)")
+
+    def _factorise(self, b) -> None:
+        b["lu"], b["lu_x"] = sla.lu_factor(b["S"].astype(np.float64), check_finite=False), b["x"]
+
+    def _assemble_block(self, b, xd) -> None:
+        """S and H of one droplet at its positions xd (contiguous, in the DtN's dtype)."""
+        b["x"] = xd
+        self._face_data(xd, b["faces"], b["data"])
+        if b["order"] is None:    # clusters from the first shape; their bounds follow the motion
+            b["order"], b["starts"] = _clusters(b["data"][:, :3])
+            b["clusters"] = np.zeros((len(b["starts"]) - 1, 4), self._np)
+            b["order_x"] = xd
+        self._edge_data(xd, b["edges"], b["edge_offsets"], b["edge_faces"], b["data"], b["edata"])
+        self._cluster_data(b["data"], b["order"], b["starts"], self.far, b["clusters"])
+        self._far_field(xd, b["edges"], b["edge_starts"], b["edata"], b["S"], b["H"])
+        self._assemble(xd, b["faces"], b["data"], b["order"], b["starts"], b["clusters"], self._gauss,
+                       self.near, self.far, b["S"], b["H"])
 
     def solve(self, phi, guess=None) -> np.ndarray:
         """q with S q = H φ for the last assembled positions; GMRES starts from `guess` (default:
@@ -322,7 +352,7 @@ class DtN:
                 raise FloatingPointError(f"GMRES failed (info {info}) on a droplet of {n} vertices")
             q[v0:v1] = sol
         if self.iterations - before > REFACTOR:
-            b["lu"] = sla.lu_factor(S.astype(np.float64), check_finite=False)
+            self._factorise(b)
 
     def __call__(self, x, phi, guess=None) -> np.ndarray:
         self.assemble(x)
@@ -331,6 +361,4 @@ class DtN:
 
 def dtn(vertices, faces, phi, dtype=ti.f64, **kwargs) -> np.ndarray:
     """∂φ/∂n at the vertices of one closed mesh (a convenience over `DtN`)."""
-    from tifluid.core.topology import Topology
-
     return DtN(Topology.of(faces, len(vertices)), dtype, **kwargs)(vertices, phi)

@@ -8,22 +8,41 @@ data): "libcuda.so lib not found", "RHI Error: Can not create Vulkan instance", 
 processes at once, "Lock .../ticache.lock failed" when the kernel cache is opened (in `ti.init`)
 and written back (when Taichi shuts down). Those moments run inside `_captured`, so the user
 sees at most tifluid's own line ("no GPU found: running on the CPU").
+
+Taichi's compile-time location strings are made cheaper (`_position`, see there) on the Taichi
+versions whose code it was checked against (PATCHED_TAICHI) and only while Taichi's class still
+has what it relies on; TAICHI_PATCHED says whether it applies in this process. Setting the
+environment variable TIFLUID_TAICHI_PATCH=0 before tifluid starts Taichi leaves Taichi as it is
+(its compile errors then draw carets under the failing code again, at the cost of a slower first
+compile in each process).
 """
 from __future__ import annotations
 
 import atexit
 import contextlib
+import inspect
 import io
 import os
 import sys
 import threading
 import tempfile
+import weakref
 
 os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
 os.environ.setdefault("TI_SKIP_VERSION_CHECK", "ON")
 
 import taichi as ti  # noqa: E402
-from taichi.lang.ast import ast_transformer_utils as _ast_utils  # noqa: E402
+try:  # Taichi's internals: a later Taichi may move them, and then it is left as it is
+    from taichi.lang.ast import ast_transformer_utils as _ast_utils  # noqa: E402
+except ImportError:
+    _ast_utils = None
+
+# The Taichi versions whose ASTTransformerContext (get_pos_info and the attributes it reads:
+# self.file, self.lineno_offset, self.func.func.__name__, self.src) `_position` was checked
+# against: taichi/lang/ast/ast_transformer_utils.py is the same file in 1.7.0 to 1.7.4, and the
+# package pins >=1.7.3. Any other version keeps Taichi's own get_pos_info.
+PATCHED_TAICHI = ((1, 7, 3), (1, 7, 4))
+_POSITION_ATTRIBUTES = ("file", "lineno_offset", "func", "src")
 
 
 def _position(self, node) -> str:
@@ -36,8 +55,33 @@ def _position(self, node) -> str:
             f"{self.src[node.lineno - 1]}\n")
 
 
-if hasattr(getattr(_ast_utils, "ASTTransformerContext", None), "get_pos_info"):
-    _ast_utils.ASTTransformerContext.get_pos_info = _position
+def _position_fits(version, context) -> bool:
+    """Whether `_position` may stand in for `context.get_pos_info` under Taichi `version`: a
+    version in PATCHED_TAICHI, and a context class whose get_pos_info(self, node) reads, and whose
+    __init__ sets, the attributes `_position` reads."""
+    try:
+        if tuple(version)[:3] not in PATCHED_TAICHI:
+            return False
+        get, init = context.get_pos_info, context.__init__
+        if list(inspect.signature(get).parameters) != ["self", "node"]:
+            return False
+        return all(name in get.__code__.co_names and name in init.__code__.co_names
+                   for name in _POSITION_ATTRIBUTES)
+    except (AttributeError, TypeError, ValueError):
+        return False
+
+
+def _patch_taichi() -> bool:
+    if os.environ.get("TIFLUID_TAICHI_PATCH", "").strip() == "0":
+        return False
+    context = getattr(_ast_utils, "ASTTransformerContext", None)
+    if not _position_fits(getattr(ti, "__version__", ()), context):
+        return False
+    context.get_pos_info = _position
+    return True
+
+
+TAICHI_PATCHED = _patch_taichi()
 
 from tifluid.core.errors import BadInput, Interrupted  # noqa: E402
 
@@ -89,26 +133,54 @@ def _gpu():
 
 
 class Pool:
-    """Released Taichi field sets, kept for the next object of the same layout.
+    """Taichi field sets shared by every live object of one layout.
 
-    A kernel taking fields as template arguments is compiled once per field set, so a second
-    Simulation, Renderer or Glass of the same size reuses the first one's fields, and with them
-    its compiled kernels, instead of compiling again (about 0.5-1 s each). `make(*layout)` builds
-    a field set; `layout` is the tuple of its arguments, stored on it as `.layout`."""
+    A kernel taking fields as template arguments compiles once per field set (0.3-1 s in each
+    process), so all the Simulations, Renderers or Glasses of one layout work in one set: the
+    kernels compile once however many of them are alive, and keep the compile-time sizes of the
+    fields. A set holds one object's data at a time, its owner's: `claim` hands it to another
+    object, and the one before is told first (by the `leave` it gave, say to keep its data on the
+    host; each class says what it keeps). `make(*layout, *room)` builds a set; `share` replaces a
+    set with less room than asked for by one with the room of both (the kernels then compile again,
+    once; the data in the old set is lost, so only objects that can load theirs again ask for room).
+    `made` counts the sets built. Hold `lock` while using a set: two objects of one layout never
+    interleave their kernels."""
 
     def __init__(self, make):
-        self.make, self._free = make, {}
+        self.make, self._sets, self.made = make, {}, 0
+        self.lock = threading.RLock()
 
-    def take(self, *layout):
-        free = self._free.get(layout)
-        if free:
-            return free.pop()
-        fields = self.make(*layout)
-        fields.layout = layout
+    def share(self, layout: tuple, room: tuple = ()):
+        """The set of `layout`, with at least `room` (a tuple of sizes)."""
+        fields = self._sets.get(layout)
+        if fields is not None and all(need <= have for need, have in zip(room, fields.room)):
+            return fields
+        if fields is not None:
+            room = tuple(map(max, room, fields.room))
+            fields.destroy()
+        fields = self._sets[layout] = self.make(*layout, *room)
+        fields.room, fields.owner = room, None
+        self.made += 1
         return fields
 
-    def give(self, fields) -> None:
-        self._free.setdefault(fields.layout, []).append(fields)
+    @staticmethod
+    def claim(fields, user, leave=None) -> bool:
+        """Make `user` the owner of `fields`: whether it was already (its data is still in them).
+        `leave(user, fields)` is called when another object claims them."""
+        if fields.owner is not None:
+            owner, owner_leave = fields.owner[0](), fields.owner[1]
+            if owner is user:
+                return True
+            if owner is not None and owner_leave is not None:
+                owner_leave(owner, fields)
+        fields.owner = (weakref.ref(user), leave)
+        return False
+
+    @staticmethod
+    def release(fields, user) -> None:
+        """`user` is done with `fields` (closed): the data in them is nobody's."""
+        if fields.owner is not None and fields.owner[0]() is user:
+            fields.owner = None
 
 
 def _first_kernel() -> None:

@@ -10,9 +10,10 @@ lists, so no atomics touch floating-point sums and every run is bit-reproducible
 The step is two force terms that add into one displacement buffer (the repulsion, direct or
 Barnes-Hut, then the springs) and the capped move, which applies the box collider. Owns the
 `Simulation` facade (tifluid's public API); `tifluid.models.paper.relaxation` drives it for a Scene.
-Field sets are pooled by layout (`_ti.Pool`), so a second Simulation of the same mesh size and
-dtype reuses the compiled kernels: the loops keep their compile-time bounds, which the step's
-bit-exact results depend on.
+All the Simulations of one dtype and vertex count step in one set of fields (`runtime.Pool`), so
+the kernels compile once however many are alive, and keep the compile-time loop bounds that the
+step's bit-exact results depend on. The fields hold one Simulation's state at a time; the others
+keep theirs (positions and status) on the host until they are used again (`Simulation._fields`).
 """
 
 import numpy as np
@@ -48,13 +49,17 @@ def repel_all_pairs(pos: ti.template(), disp: ti.template(), kg2: ti.f64, eps2: 
         disp[i] = k * acc
 
 
+# Two kernels for what four `from_numpy` calls did: each of those compiles a kernel of its own per
+# field, in every process. The arrays come in the fields' dtypes, so the copies are exact.
 @ti.kernel
-def upload(pos: ti.template(), offsets: ti.template(), neighbours: ti.template(), inv_ke: ti.template(),
-           x: ti.types.ndarray(), o: ti.types.ndarray(), nb: ti.types.ndarray(), k: ti.types.ndarray()):
-    # One kernel for what four `from_numpy` calls did: each of those compiles a kernel of its own
-    # per field, in every process. The arrays come in the fields' dtypes, so the copies are exact.
+def upload_positions(pos: ti.template(), x: ti.types.ndarray()):
     for i in range(x.shape[0]):
         pos[i] = ti.Vector([x[i, 0], x[i, 1], x[i, 2]])
+
+
+@ti.kernel
+def upload_springs(offsets: ti.template(), neighbours: ti.template(), inv_ke: ti.template(),
+                   o: ti.types.ndarray(), nb: ti.types.ndarray(), k: ti.types.ndarray()):
     for i in range(o.shape[0]):
         offsets[i] = o[i]
     for i in range(nb.shape[0]):
@@ -145,7 +150,8 @@ def make_repulsion(kind: str, n: int, dtype, eps2: float, theta: float):
 
 
 class _Fields:
-    """One Simulation's Taichi fields, in one SNodeTree: positions, displacements, CSR, stiffness."""
+    """The Taichi fields the Simulations of one layout step in, in one SNodeTree: positions,
+    displacements, CSR, stiffness, status."""
 
     def __init__(self, dtype: str, n: int, n_csr: int):
         ftype = DTYPES[dtype]
@@ -160,9 +166,13 @@ class _Fields:
         fb.dense(ti.i, n_csr).place(self.neighbours, self.inv_ke)
         fb.place(self.status)
         self.tree = fb.finalize()
+        self.springs = None   # the CSR arrays in them, as uploaded (Simulation._springs)
+
+    def destroy(self) -> None:
+        self.tree.destroy()
 
 
-_FIELDS = Pool(_Fields)  # (dtype, vertices, CSR entries) -> fields
+_FIELDS = Pool(_Fields)  # (dtype, vertices, room for CSR entries) -> the fields those Simulations share
 
 
 class Simulation:
@@ -193,10 +203,13 @@ class Simulation:
         # A displacement of a million edge lengths in one step is an explosion, not a relaxation.
         self.blowup = 1e6 * mean_edge
         ftype = DTYPES[dtype]
-        self._f = _FIELDS.take(dtype, n, len(self.neighbours))
-        self.pos, self.disp = self._f.pos, self._f.disp
         self._np_dtype = np.float32 if dtype == "f32" else np.float64
-        self.set_vertices(vertices)
+        # Room for 6n CSR entries (a closed mesh of genus 0, or several, has fewer): the Simulations of
+        # one vertex count share their fields whatever the mesh.
+        with _FIELDS.lock:
+            self._f = _FIELDS.share((dtype, n, max(6 * n, len(self.neighbours))))
+        self._held = (np.array(vertices, self._np_dtype), 0)  # loaded into the fields on first use
+        self._springs = self._csr()
         # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
         self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
                                         else (1e-6 * mean_edge) ** 2, theta)
@@ -210,26 +223,55 @@ class Simulation:
     def vertices(self) -> np.ndarray:
         """The current positions, a float64 numpy copy."""
         self._check_open()
-        return self.pos.to_numpy().astype(np.float64)
+        with _FIELDS.lock:
+            x = self._f.pos.to_numpy() if self._held is None else self._held[0]
+        return x.astype(np.float64)
 
     def _check_open(self) -> None:
-        if self._f is None:  # its fields went back to the pool: touching them would corrupt another run
+        if self._f is None:  # its fields are other Simulations' now: touching them would corrupt their runs
             raise RuntimeError("this Simulation was closed")
+
+    def _fields(self) -> _Fields:
+        """The shared fields, holding this simulation's state: loaded from the host if another one's
+        was there (which keeps its own there meanwhile, `_keep`). Exact copies, so a run gives the
+        same bits however many Simulations take turns. Call with _FIELDS.lock held."""
+        f = self._f
+        if self._held is not None:
+            _FIELDS.claim(f, self, Simulation._keep)
+            x, status = self._held
+            self._held = None
+            self._upload(x)
+            f.status[None] = status
+        return f
+
+    def _keep(self, f: _Fields) -> None:
+        """Another Simulation takes the fields: hold this one's positions and status on the host."""
+        self._held = (f.pos.to_numpy(), int(f.status[None]))
 
     def set_vertices(self, vertices) -> None:
         """Replace the positions (a reset); this also clears a divergence."""
         self._check_open()
         vertices = np.asarray(vertices)
-        if vertices.shape != (self.pos.shape[0], 3):
-            raise BadInput(f"vertices: expected shape ({self.pos.shape[0]}, 3), got {vertices.shape}")
-        self._upload(vertices, self.ke)
-        self._f.status[None] = 0
+        n = len(self.offsets) - 1
+        if vertices.shape != (n, 3):
+            raise BadInput(f"vertices: expected shape ({n}, 3), got {vertices.shape}")
+        with _FIELDS.lock:
+            self._fields()
+            self._upload(vertices)
+            self._f.status[None] = 0
 
-    def _upload(self, vertices, ke: float) -> None:
-        """Positions, CSR and per-entry 1/ke into the fields (all of them: one kernel, a few µs)."""
-        upload(self.pos, self._f.offsets, self._f.neighbours, self._f.inv_ke,
-               np.ascontiguousarray(vertices, dtype=self._np_dtype), self.offsets, self.neighbours,
-               (self._relative_stiffness / ke).astype(self._np_dtype))
+    def _csr(self) -> tuple:
+        """The CSR arrays the springs read: offsets, neighbours and each entry's 1/ke."""
+        return self.offsets, self.neighbours, (self._relative_stiffness / self.ke).astype(self._np_dtype)
+
+    def _upload(self, vertices) -> None:
+        """Positions into the fields, and the CSR with its 1/ke unless they hold the same already
+        (another Simulation of this mesh and ke took its turn: three copies saved at each turn)."""
+        f = self._f
+        if f.springs is not self._springs and not (f.springs and all(map(np.array_equal, f.springs, self._springs))):
+            upload_springs(f.offsets, f.neighbours, f.inv_ke, *self._springs)
+        f.springs = self._springs
+        upload_positions(f.pos, np.ascontiguousarray(vertices, dtype=self._np_dtype))
 
     @property
     def kg2(self) -> float:
@@ -238,8 +280,12 @@ class Simulation:
     def set_constants(self, kg: float | None = None, ke: float | None = None, maxdisp: float | None = None) -> None:
         """Change the constants between steps (the interactive sliders). A new ke rescales every edge."""
         if ke is not None:
-            self._upload(self.vertices, ke)
+            self._check_open()
             self.ke = float(ke)
+            self._springs = self._csr()
+            with _FIELDS.lock:
+                if self._held is None:  # in the fields: every edge's new 1/ke there (held ones load it in turn)
+                    self._upload(self.vertices)
         self.kg = self.kg if kg is None else float(kg)
         self.maxdisp = self.maxdisp if maxdisp is None else float(maxdisp)
 
@@ -247,20 +293,22 @@ class Simulation:
         """Advance n relaxation steps. Raises Diverged (naming the step) on a non-finite or exploding
         displacement; the vertices whose displacement was finite have then made that step."""
         self._check_open()
-        status = self._f.status
-        for _ in range(n):
-            self.repulsion.compute(self.pos, self.disp, self.kg2)
-            self.springs.compute(self.pos, self.disp)
-            move_capped(self.pos, self.disp, self.maxdisp, self.collider.half, self.blowup, status)
-            if status[None]:
-                bad = self.step_count + 1
-                raise Diverged(f"simulation diverged at step {bad}: non-finite or exploding displacement", bad)
-            self.step_count += 1
+        with _FIELDS.lock:
+            f = self._fields()
+            for _ in range(n):
+                self.repulsion.compute(f.pos, f.disp, self.kg2)
+                self.springs.compute(f.pos, f.disp)
+                move_capped(f.pos, f.disp, self.maxdisp, self.collider.half, self.blowup, f.status)
+                if f.status[None]:
+                    bad = self.step_count + 1
+                    raise Diverged(f"simulation diverged at step {bad}: non-finite or exploding displacement", bad)
+                self.step_count += 1
 
     def close(self) -> None:
-        """Hand the fields back to the pool (the next Simulation of this size reuses them and their
-        compiled kernels)."""
+        """Leave the shared fields (they and their compiled kernels stay for the other and the next
+        Simulations of this size)."""
         if self._f is not None:
             self.repulsion.close()
-            _FIELDS.give(self._f)
-            self._f = self.pos = self.disp = None
+            with _FIELDS.lock:
+                _FIELDS.release(self._f, self)
+            self._f = self._held = None

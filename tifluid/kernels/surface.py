@@ -1,4 +1,4 @@
-"""The discrete surface's geometry: area, enclosed volume, their gradients, curvature.
+"""The discrete surface's area, enclosed volume and their gradients, as Taichi kernels.
 
 Taichi kernels (compiled once per dtype, they take numpy arrays as ndarrays) compute per-face
 values and per-vertex gradients as GATHERS over `Topology.vertex_faces` (sorted by face), so
@@ -13,20 +13,19 @@ For face (i, j, k), wound outward, with unit normal n̂ and o its droplet's volu
 The origin changes nothing on a closed droplet; on an open one (a drop on a wall) it lies on
 the wall, so the implied flat base adds no volume.
 
-The numpy/scipy side: the cotangent Laplacian L (with ∇A = L·x), the lumped (barycentric) mass,
-the mean-curvature normal, the smallest angle, and the curvature κ_i = ∇A_i·∇V_i/|∇V_i|²
-(the sum of principal curvatures: 2/R on a sphere), which is far more even on a faceted mesh
-than the cotangent curvature |∇A_i|/(vertex area).
+The same per-face formulas in numpy are `tifluid.geometry.faces` (areas) and
+`tifluid.geometry.meshes.signed_volume`; the kernels exist for speed (every step of the tension
+and liquid models, in float32 too). The numpy/scipy operators built on them (cotangent Laplacian,
+lumped mass, curvature κ from these gradients, the Hessian of A − λV) are
+`tifluid.geometry.operators`.
 """
 
 import weakref
 
 import numpy as np
-import scipy.sparse as sp
 
 from tifluid.kernels import runtime
 from tifluid.kernels.runtime import ti
-from tifluid.geometry.meshes import vertex_normals  # noqa: F401  (surface.vertex_normals, as the models call it)
 
 nd = ti.types.ndarray()
 
@@ -43,6 +42,8 @@ def _row(x: ti.template(), i):
 
 @ti.kernel
 def _face_terms(x: nd, faces: nd, face_droplet: nd, origins: nd, area: nd, volume: nd):
+    """A_f and V_f of every face: geometry.faces.face_areas and the terms of meshes.signed_volume,
+    as a kernel for speed (it runs every step, in x's dtype)."""
     for f in range(faces.shape[0]):
         o = _row(origins, face_droplet[f])
         a, b, c = _row(x, faces[f, 0]) - o, _row(x, faces[f, 1]) - o, _row(x, faces[f, 2]) - o
@@ -53,6 +54,7 @@ def _face_terms(x: nd, faces: nd, face_droplet: nd, origins: nd, area: nd, volum
 @ti.kernel
 def _vertex_gradients(x: nd, faces: nd, offsets: nd, vertex_faces: nd, corner: nd,
                       face_droplet: nd, origins: nd, grad_area: nd, grad_volume: nd):
+    """∇A and ∇V at every vertex, gathered over its faces in face order (bit-reproducible)."""
     for i in range(x.shape[0]):
         ga = _row(x, i) * 0  # zero vectors of x's own dtype
         gv = ga
@@ -117,98 +119,3 @@ def gradients(x, topology, origins=None):
     _vertex_gradients(x, t["faces"], t["offsets"], t["vertex_faces"], t["corner"], t["face_droplet"],
                       _origins(topology, origins, x.dtype), ga, gv)
     return ga, gv
-
-
-def curvature(grad_area, grad_volume):
-    """κ_i = ∇A_i·∇V_i/|∇V_i|² (N,): the pressure-like sum of principal curvatures, 2/R on a sphere."""
-    ga, gv = np.asarray(grad_area, np.float64), np.asarray(grad_volume, np.float64)
-    return np.einsum("ij,ij->i", ga, gv) / np.einsum("ij,ij->i", gv, gv)
-
-
-# ---------------------------------------------------------------- numpy / scipy
-
-
-def _cotangents(x, faces):
-    """cot of the angle at each corner (F, 3)."""
-    tri = np.asarray(x, np.float64)[faces]
-    out = np.empty(faces.shape, np.float64)
-    for c in range(3):
-        u, v = tri[:, (c + 1) % 3] - tri[:, c], tri[:, (c + 2) % 3] - tri[:, c]
-        out[:, c] = np.einsum("ij,ij->i", u, v) / np.linalg.norm(np.cross(u, v), axis=1)
-    return out
-
-
-def cotangent_laplacian(x, faces) -> sp.csr_matrix:
-    """L (N, N), symmetric positive semi-definite, rows summing to 0, with ∇A = L·x:
-    L_ij = −½(cot α_ij + cot β_ij) for each edge ij (one cotangent on a boundary edge)."""
-    faces = np.asarray(faces)
-    n = len(x)
-    cot = _cotangents(x, faces)
-    i = np.concatenate([faces[:, 1], faces[:, 2], faces[:, 0]])  # edge opposite corner 0, 1, 2
-    j = np.concatenate([faces[:, 2], faces[:, 0], faces[:, 1]])
-    w = 0.5 * np.concatenate([cot[:, 0], cot[:, 1], cot[:, 2]])
-    off = sp.coo_matrix((-w, (i, j)), shape=(n, n))
-    off = (off + off.T).tocsr()
-    return (off - sp.diags(np.asarray(off.sum(axis=1)).ravel())).tocsr()
-
-
-def lumped_mass(x, faces) -> np.ndarray:
-    """Barycentric vertex areas (N,): a third of each incident face's area; they sum to the area."""
-    tri = np.asarray(x, np.float64)[faces]
-    third = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1) / 6
-    return np.bincount(np.asarray(faces).ravel(), np.repeat(third, 3), minlength=len(x))
-
-
-def mean_curvature_normal(x, faces) -> np.ndarray:
-    """H·n̂ (N, 3) with H the mean curvature (1/R on a sphere, outward n̂): L·x / (2·mass)."""
-    x = np.asarray(x, np.float64)
-    return (cotangent_laplacian(x, faces) @ x) / (2 * lumped_mass(x, faces))[:, None]
-
-
-def angles(x, faces) -> np.ndarray:
-    """Interior angles (F, 3) in degrees, at corners 0, 1, 2."""
-    return np.degrees(np.arctan2(1.0, _cotangents(x, faces)))
-
-
-def min_angle(x, faces) -> float:
-    """The smallest interior angle of any triangle, in degrees."""
-    return float(angles(x, faces).min())
-
-
-def _skew(v):
-    """[v]× (..., 3, 3): [v]× u = v × u."""
-    z = np.zeros(v.shape[:-1] + (3, 3))
-    z[..., 0, 1], z[..., 0, 2], z[..., 1, 2] = -v[..., 2], v[..., 1], -v[..., 0]
-    z[..., 1, 0], z[..., 2, 0], z[..., 2, 1] = v[..., 2], -v[..., 1], v[..., 0]
-    return z
-
-
-def lagrangian_hessian(x, faces, lam, origins=None) -> sp.csc_matrix:
-    """The exact Hessian (3N, 3N) of Σ_f (A_f − lam_f·V_f), rows 3i + d; `lam` per face (F,),
-    `origins` per face (F, 3) or None. For face (a, b, c) with n = (b − a) × (c − a):
-
-        ∂n = [c − b]× ∂a − [c − a]× ∂b + [b − a]× ∂c = J ∂x
-        H_A = ½ (Jᵀ (I − n̂n̂ᵀ) J / |n| + Q),  Q_ab = Q_bc = −[n̂]×,  Q_ac = [n̂]×  (Q_qp = Q_pqᵀ)
-        H_V: ∂²V/∂a∂b = −[c]×/6, ∂²V/∂a∂c = [b]×/6, ∂²V/∂b∂c = −[a]×/6  (diagonal blocks 0)
-    """
-    tri = np.asarray(x, np.float64)[faces]
-    if origins is not None:
-        tri = tri - np.asarray(origins, np.float64)[:, None, :]
-    a, b, c = tri[:, 0], tri[:, 1], tri[:, 2]
-    n = np.cross(b - a, c - a)
-    length = np.linalg.norm(n, axis=1)
-    nh = n / length[:, None]
-    J = np.concatenate([_skew(c - b), -_skew(c - a), _skew(b - a)], axis=2)
-    projector = np.eye(3) - nh[:, :, None] * nh[:, None, :]
-    H = np.einsum("fki,fkl,flj->fij", J, projector, J) / length[:, None, None]
-    S = _skew(nh)
-    lam = np.asarray(lam, np.float64)[:, None, None]
-    for p, q, sign, r in ((0, 1, -1, c), (0, 2, 1, b), (1, 2, -1, a)):
-        block = sign * (S - lam * _skew(r) / 3)  # ½·Q − lam·H_V, the ½ of H_A folded in below
-        H[:, 3 * p:3 * p + 3, 3 * q:3 * q + 3] += block
-        H[:, 3 * q:3 * q + 3, 3 * p:3 * p + 3] += np.swapaxes(block, 1, 2)
-    H *= 0.5
-    idx = (3 * np.asarray(faces)[:, :, None] + np.arange(3)).reshape(-1, 9)
-    rows = np.broadcast_to(idx[:, :, None], H.shape).ravel()
-    cols = np.broadcast_to(idx[:, None, :], H.shape).ravel()
-    return sp.coo_matrix((H.ravel(), (rows, cols)), shape=(3 * len(x),) * 2).tocsc()

@@ -14,7 +14,7 @@ SSAA = (1, 2, 4)
 LUT_SIZE = 4096
 
 
-def _unit(v) -> np.ndarray:
+def unit_vector(v) -> np.ndarray:
     v = np.asarray(v, dtype=np.float64)
     n = math.sqrt(v @ v)
     return v / n if n > 0 else v
@@ -51,9 +51,9 @@ class Camera:
 
     def _look(self):
         """(eye, right, up, forward): the eye and the image axes in world coordinates."""
-        up = _unit(self.up)
+        up = unit_vector(self.up)
         ref = np.array([1.0, 0, 0]) if abs(up[0]) < 0.9 else np.array([0, 1.0, 0])
-        e1 = _unit(ref - up * (ref @ up))            # azimuth 0 looks from +e1 ...
+        e1 = unit_vector(ref - up * (ref @ up))            # azimuth 0 looks from +e1 ...
         e2 = _cross(up, e1)                          # ... azimuth 90 from +e2
         az, el = math.radians(self.azimuth), math.radians(self.elevation)
         level = math.cos(az) * e1 + math.sin(az) * e2            # horizontal, towards the eye
@@ -91,7 +91,7 @@ def _fit_distance(radius, fov, margin, aspect) -> float:
     return margin * radius / math.sin(half)
 
 
-def _fitted(camera, vertices, aspect) -> Camera:
+def fitted_camera(camera, vertices, aspect) -> Camera:
     if camera is None:
         return Camera.framing(vertices, aspect=aspect)
     if camera.distance is None:
@@ -114,19 +114,19 @@ def vec3_at(u: ti.template(), k: ti.template()):
     return ti.math.vec3(u[k], u[k + 1], u[k + 2])
 
 
-def _gamma_lut() -> np.ndarray:
+def gamma_lut() -> np.ndarray:
     """Linear light (LUT_SIZE steps over 0..1) to 8-bit sRGB."""
     c = np.linspace(0.0, 1.0, LUT_SIZE)
     srgb = np.where(c <= 0.0031308, 12.92 * c, 1.055 * c ** (1 / 2.4) - 0.055)
     return np.round(srgb * 255).astype(np.int32)
 
 
-def _to_linear(c) -> np.ndarray:
+def to_linear(c) -> np.ndarray:
     c = np.asarray(c, dtype=np.float64)
     return np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
 
 
-def _check_size(width, height, ssaa):
+def check_size(width, height, ssaa):
     for name, v in (("width", width), ("height", height)):
         if not isinstance(v, (int, np.integer)) or isinstance(v, bool) or v <= 0:
             raise BadInput(f"{name}: expected a positive integer, got {v!r}")
@@ -134,7 +134,7 @@ def _check_size(width, height, ssaa):
         raise BadInput(f"ssaa: expected one of 1, 2, 4, got {ssaa!r}")
 
 
-def _check_colour(name, c, allow_pair):
+def check_colour(name, c, allow_pair):
     try:
         a = np.asarray(c, dtype=np.float64)
     except (TypeError, ValueError):
@@ -146,7 +146,7 @@ def _check_colour(name, c, allow_pair):
     return a if a.ndim == 2 else np.stack([a, a])
 
 
-def _check_mesh(vertices, faces):
+def check_mesh(vertices, faces):
     try:
         v = np.ascontiguousarray(vertices, dtype=np.float32)
         f = np.ascontiguousarray(faces, dtype=np.int32)

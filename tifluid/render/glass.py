@@ -12,8 +12,9 @@ A deterministic Whitted tracer in Taichi kernels, one short function per stage:
 3. `trace`: per pixel, ssaa primary rays of the rasteriser's camera (`primary`); each ray's tree of
    reflections and refractions walked on a small fixed stack (`radiance`): the closest hit
    (`closest`), Fresnel's split at the surface (`fresnel`, Snell's law, total internal reflection),
-   Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop` (a ray that
-   leaves a convex drop is not even traced: it cannot meet the drop again).
+   Beer-Lambert absorption inside; every ray that leaves the drop sees the `backdrop`
+   (tifluid.render.backdrop; a ray that leaves a convex drop is not even traced: it cannot meet the
+   drop again).
 4. `refine` (adaptive anti-aliasing, on by default): a pixel on the silhouette (hit next to miss)
    or differing from a neighbour by more than CONTRAST (in display brightness) is traced again
    with REFINE x REFINE samples on a regular grid. That removes the single-sample speckles of
@@ -24,6 +25,9 @@ Walls (`walls=[(point, normal)]`, tifluid.render.walls) are opaque checkered squ
 meeting them, through the water or not: the drop refracts and reflects them. The backdrop and the
 walls are the only light, so no pixel is brighter than their brightest colour.
 Colours are linear inside the kernels; tint and the environment image are display (sRGB) values.
+
+All the Glasses of one image size trace in one set of fields (`runtime.Pool`: the kernels compile
+once however many are alive); each keeps its last frame's face ids and colours as its own ndarrays.
 """
 # No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.
 
@@ -32,72 +36,31 @@ import os
 import sys
 
 import numpy as np
+from tqdm import tqdm
 
 from tifluid.kernels.runtime import Pool, current_arch, init, ti
-from tifluid.render.camera import LUT_SIZE, Camera, _check_colour, _check_mesh, _fitted, _to_linear, unit, vec3_at
+from tifluid.render.camera import LUT_SIZE, Camera, check_colour, check_mesh, fitted_camera, to_linear, unit, vec3_at
 from tifluid.core.errors import BadInput
-from tifluid.render.glass_scene import INF, N_UNIFORMS, U_EYE, U_FWD, U_IMG, U_IOR, U_MEAN, U_OFFSET, U_PLANE, U_PX, U_PY, U_RIGHT, U_TINT, U_UP, U_WALLS, Hit, _Scene, build_bvh, closest, opposite_vertices, refit, set_topology, upload
+from tifluid.render.glass_scene import INF, N_UNIFORMS, U_EYE, U_FWD, U_IOR, U_OFFSET, U_RIGHT, U_TINT, U_UP, U_WALLS, Hit, GlassFields, build_bvh, closest, opposite_vertices, refit, set_topology, upload
 from tifluid.render.walls import WALL_SIZE, albedo, in_front, tie, wall_block, wall_squares
+from tifluid.render.backdrop import BACKDROPS, CHECKER, CHECKER_COLOURS, HORIZON, IMAGE, NO_IMAGE, PLANE_BEHIND, SKY, SPLIT, SPLIT_COLOURS, backdrop, load_image, texels_of
 
 RAYS = 8              # ray-tree stack: depth first it holds at most `bounces` + 1 rays, most far fewer
 MIN_WEIGHT = 1.0 / 512  # a branch carrying less light than this is dropped
 
-BACKDROPS = ("checker", "sky", "image", "split")     # split: left half red, right half blue (for tests)
-CHECKER, SKY, IMAGE, SPLIT = range(4)
-
 OFFSET = 1e-4         # secondary rays start this far (times the camera distance) off the surface
-PLANE_BEHIND = 2.0    # the backdrop plane is this many camera distances behind the target
-CHECKS = 4.0          # checker squares per half height of the view at the plane
-
-CHECKER_COLOURS = (_to_linear((0.92, 0.92, 0.88)), _to_linear((0.16, 0.19, 0.25)))
-SPLIT_COLOURS = (_to_linear((0.90, 0.12, 0.10)), _to_linear((0.10, 0.22, 0.90)))   # left, right
-ZENITH, HORIZON = _to_linear((0.28, 0.48, 0.82)), _to_linear((0.86, 0.91, 0.97))
-GROUND_NEAR, GROUND_FAR = _to_linear((0.48, 0.43, 0.36)), _to_linear((0.20, 0.17, 0.14))
 REFINE = 3            # an adaptive pixel gets REFINE x REFINE samples
 CONTRAST = 0.12       # neighbours this far apart in sqrt(linear) brightness (about display space) refine
 PROGRESS_SAMPLES = 2_000_000   # `progress=None` shows a bar from this many samples (about 1 s on 2 cores)
 
 Light = ti.types.struct(colour=ti.math.vec3, face=ti.i32)         # face: the primary ray's face id
-
-
-@ti.data_oriented
-class _Image:
-    """An environment image (linear RGB texels), in its own SNodeTree."""
-
-    def __init__(self, rgb):
-        self.rows, self.cols = rgb.shape[:2]
-        fb = ti.FieldsBuilder()
-        self.texels = ti.Vector.field(3, ti.f32)
-        fb.dense(ti.ij, (self.rows, self.cols)).place(self.texels)
-        self.tree = fb.finalize()
-        self.texels.from_numpy(np.ascontiguousarray(rgb, np.float32))
-        self.mean = rgb.reshape(-1, 3).mean(axis=0)
-
-    def destroy(self):
-        self.tree.destroy()
-
-
-def load_image(path) -> np.ndarray:
-    """An image file as linear RGB floats (H, W, 3); BadInput if it cannot be read."""
-    import imageio.v3 as iio
-
-    try:
-        a = np.asarray(iio.imread(str(path)))
-    except (OSError, ValueError) as e:
-        raise BadInput(f"environment: cannot read an image from {path} ({e})") from None
-    if a.ndim == 4:                      # an animation: its first frame
-        a = a[0]
-    if a.ndim == 2:
-        a = a[:, :, None]
-    if a.ndim != 3 or a.shape[0] == 0 or a.shape[1] == 0 or a.shape[2] not in (1, 2, 3, 4):
-        raise BadInput(f"environment: expected an RGB image in {path}, got shape {a.shape}")
-    scale = float(np.iinfo(a.dtype).max) if a.dtype.kind in "ui" else 1.0
-    rgb = a[:, :, :3] if a.shape[2] >= 3 else np.repeat(a[:, :, :1], 3, axis=2)
-    return _to_linear(np.clip(rgb.astype(np.float64) / scale, 0.0, 1.0)).astype(np.float32)
+# Each Glass's own results of its last frame (kernel arguments; the rest of its fields are shared):
+FaceIds = ti.types.ndarray(dtype=ti.i32, ndim=2)        # face hit first per ssaa sample (-1: none)
+Colours = ti.types.ndarray(dtype=ti.math.vec3, ndim=2)  # first-pass colour per pixel (linear), for `refine`
 
 
 # --------------------------------------------------------------------------------------------
-# Shading: surface events and the backdrop
+# Shading: surface events and the ray tree
 # --------------------------------------------------------------------------------------------
 
 @ti.func
@@ -106,64 +69,6 @@ def fresnel(cos_i, cos_t, eta):
     rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t)
     rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t)
     return 0.5 * (rs * rs + rp * rp)
-
-
-@ti.func
-def sky(s: ti.template(), d):
-    """A gradient sky over a darker ground; the horizon runs through the middle of the view."""
-    y = d.dot(vec3_at(s.u, U_UP)) * ti.rsqrt(vec3_at(s.u, U_UP).norm_sqr())
-    c = ti.math.mix(ti.math.vec3(*HORIZON), ti.math.vec3(*ZENITH), ti.sqrt(ti.max(y, 0.0)))
-    if y < 0:
-        c = ti.math.mix(ti.math.vec3(*GROUND_NEAR), ti.math.vec3(*GROUND_FAR), ti.sqrt(-y))
-    return c
-
-
-@ti.func
-def mirrored(a):
-    """Mirror-repeat a coordinate into [0, 1]: the image tiles with no seams."""
-    m = a - 2.0 * ti.floor(a * 0.5)
-    return 1.0 - ti.abs(1.0 - m)
-
-
-@ti.func
-def texture(s: ti.template(), img: ti.template(), x, y):
-    """Bilinear lookup; the image covers the view at the plane (x, y in units of its half height)."""
-    u = mirrored((x / s.u[U_IMG] + 1.0) * 0.5) * img.cols - 0.5
-    v = mirrored((1.0 - y / s.u[U_IMG + 1]) * 0.5) * img.rows - 0.5
-    c0 = ti.math.clamp(ti.cast(ti.floor(u), ti.i32), 0, img.cols - 1)
-    r0 = ti.math.clamp(ti.cast(ti.floor(v), ti.i32), 0, img.rows - 1)
-    c1, r1 = ti.min(c0 + 1, img.cols - 1), ti.min(r0 + 1, img.rows - 1)
-    fu, fv = ti.math.clamp(u - ti.floor(u), 0.0, 1.0), ti.math.clamp(v - ti.floor(v), 0.0, 1.0)
-    top = ti.math.mix(img.texels[r0, c0], img.texels[r0, c1], fu)
-    bottom = ti.math.mix(img.texels[r1, c0], img.texels[r1, c1], fu)
-    return ti.math.mix(top, bottom, fv)
-
-
-@ti.func
-def backdrop(s: ti.template(), img: ti.template(), o, d, mode: ti.template()):
-    """What a ray that leaves the drop sees: the sky (by direction alone), or a plane behind the drop
-    facing the camera; rays that never reach the plane see its mean colour."""
-    c = ti.math.vec3(0.0)
-    if ti.static(mode == SKY):
-        c = sky(s, d)
-    else:
-        c = vec3_at(s.u, U_MEAN)
-        fwd = vec3_at(s.u, U_FWD)
-        towards = d.dot(fwd)
-        if towards > 1e-6:
-            p = o + (vec3_at(s.u, U_PLANE) - o).dot(fwd) / towards * d
-            rel = p - vec3_at(s.u, U_PLANE)
-            x, y = rel.dot(vec3_at(s.u, U_PX)), rel.dot(vec3_at(s.u, U_PY))
-            if ti.static(mode == CHECKER):
-                cell = ti.floor(x * CHECKS) + ti.floor(y * CHECKS)
-                c = ti.math.vec3(*CHECKER_COLOURS[0])
-                if cell - 2.0 * ti.floor(cell * 0.5) > 0.5:
-                    c = ti.math.vec3(*CHECKER_COLOURS[1])
-            elif ti.static(mode == SPLIT):
-                c = ti.math.vec3(*SPLIT_COLOURS[0]) if x < 0 else ti.math.vec3(*SPLIT_COLOURS[1])
-            else:
-                c = texture(s, img, x, y)
-    return c
 
 
 @ti.func
@@ -261,8 +166,8 @@ def display(s: ti.template(), c, out: ti.template(), y, x):
 
 
 @ti.kernel
-def trace(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1),
-          y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
+def trace(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: FaceIds,
+          lin: Colours, y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
     """Rows y0..y1 of the (H, W, 3) image `out` (flattened): ssaa box filter in linear light, then gamma."""
     ss = ti.static(s.ssaa)
     for y, x in ti.ndrange((y0, y1), s.width):
@@ -270,47 +175,47 @@ def trace(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u
         for sy, sx in ti.ndrange(ss, ss):
             px, py = x * ss + sx, y * ss + sy
             light = radiance(s, img, vec3_at(s.u, U_EYE), primary(s, px, py), mode, bounces)
-            s.ids[py, px] = light.face
+            ids[py, px] = light.face
             c += light.colour
-        s.lin[y, x] = c * (1.0 / (ss * ss))
-        display(s, s.lin[y, x], out, y, x)
+        lin[y, x] = c * (1.0 / (ss * ss))
+        display(s, lin[y, x], out, y, x)
 
 
 @ti.func
-def needs_refining(s: ti.template(), y, x) -> ti.i32:
+def needs_refining(s: ti.template(), ids: ti.template(), lin: ti.template(), y, x) -> ti.i32:
     """On the silhouette (the drop hit here, missed next door), or a speckle: brighter or darker
     than both neighbours along a row or a column by more than CONTRAST (a detail thinner than a
     pixel, which one sample catches or misses by chance). Plain edges between two areas are not
     refined: they are steps, not speckles."""
     ss = ti.static(s.ssaa)
-    here = s.ids[y * ss, x * ss] >= 0
-    bright = ti.sqrt(ti.max(s.lin[y, x], 0.0))
+    here = ids[y * ss, x * ss] >= 0
+    bright = ti.sqrt(ti.max(lin[y, x], 0.0))
     flag = 0
     for k in ti.static(range(2)):
         dy, dx = ti.static((0, 1)[k]), ti.static((1, 0)[k])
         ay, ax, by, bx = y - dy, x - dx, y + dy, x + dx
         if 0 <= ay and 0 <= ax and by < s.height and bx < s.width:
-            if (s.ids[ay * ss, ax * ss] >= 0) != here or (s.ids[by * ss, bx * ss] >= 0) != here:
+            if (ids[ay * ss, ax * ss] >= 0) != here or (ids[by * ss, bx * ss] >= 0) != here:
                 flag = 1
-            da = bright - ti.sqrt(ti.max(s.lin[ay, ax], 0.0))
-            db = bright - ti.sqrt(ti.max(s.lin[by, bx], 0.0))
+            da = bright - ti.sqrt(ti.max(lin[ay, ax], 0.0))
+            db = bright - ti.sqrt(ti.max(lin[by, bx], 0.0))
             if ((da > CONTRAST) & (db > CONTRAST)).any() or ((da < -CONTRAST) & (db < -CONTRAST)).any():
                 flag = 1
     return flag
 
 
 @ti.kernel
-def refine(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1),
-           y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
+def refine(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.u8, ndim=1), ids: FaceIds,
+           lin: Colours, y0: ti.i32, y1: ti.i32, mode: ti.template(), bounces: ti.i32):
     """Rows y0..y1 again: each pixel `needs_refining` picks becomes the mean of REFINE x REFINE rays
     on a regular grid over it (the first pass's colours are only read, so the order is free)."""
     n = ti.static(REFINE)
     for y, x in ti.ndrange((y0, y1), s.width):
-        if needs_refining(s, y, x):
+        if needs_refining(s, ids, lin, y, x):
             c = ti.math.vec3(0.0)
             for sy, sx in ti.ndrange(n, n):
                 if ti.static(s.ssaa == 1 and n % 2 == 1) and sy == n // 2 and sx == n // 2:
-                    c += s.lin[y, x]  # the pixel's centre: the first pass traced this very ray
+                    c += lin[y, x]  # the pixel's centre: the first pass traced this very ray
                 else:
                     d = through(s, x + (sx + 0.5) / n, y + (sy + 0.5) / n)
                     c += radiance(s, img, vec3_at(s.u, U_EYE), d, mode, bounces).colour
@@ -318,11 +223,11 @@ def refine(s: ti.template(), img: ti.template(), out: ti.types.ndarray(dtype=ti.
 
 
 @ti.kernel
-def refined_share(s: ti.template()) -> ti.f32:
+def refined_share(s: ti.template(), ids: FaceIds, lin: Colours) -> ti.f32:
     """The share of pixels `refine` traces again (for tests and the bench)."""
     count = 0
     for y, x in ti.ndrange(s.height, s.width):
-        count += needs_refining(s, y, x)
+        count += needs_refining(s, ids, lin, y, x)
     return count / (s.width * s.height)
 
 
@@ -344,7 +249,7 @@ def check_options(ior, tint, bounces, backdrop, environment):
     """BadInput for a bad glass option; returns them cleaned: (ior, linear tint, bounces, mode, environment)."""
     if isinstance(ior, bool) or not isinstance(ior, (int, float, np.number)) or not math.isfinite(ior) or ior <= 0:
         raise BadInput(f"ior: expected a positive finite number (water 1.33), got {ior!r}")
-    tint = _to_linear(_check_colour("tint", tint, allow_pair=False)[0])
+    tint = to_linear(check_colour("tint", tint, allow_pair=False)[0])
     if isinstance(bounces, bool) or not isinstance(bounces, (int, np.integer)) or not 1 <= bounces <= 64:
         raise BadInput(f"bounces: expected an integer in 1..64, got {bounces!r}")
     if backdrop not in BACKDROPS:
@@ -357,13 +262,14 @@ def check_options(ior, tint, bounces, backdrop, environment):
     return float(ior), tint, int(bounces), BACKDROPS.index(backdrop), environment
 
 
-_SCENES = Pool(_Scene)  # (width, height, ssaa, max_vertices, max_triangles) -> fields
-_BLANK = Pool(lambda: _Image(np.zeros((1, 1, 3), np.float32)))  # the backdrop image when there is none
+_SCENES = Pool(GlassFields)  # (width, height, ssaa), room (max_vertices, max_triangles) -> the shared scene
 
 
 class Glass:
     """A ray tracer of one image size; keeps its BVH between frames and refits it while the faces
-    stay the same. `close()` (or a with block) frees its fields."""
+    stay the same. Every Glass of one size traces in the same fields (and so the same compiled
+    kernels); a Glass whose mesh another one replaced there loads its own again (BVH, vertices and
+    refit: no rebuild). `close()` (or a with block) frees what is its own."""
 
     def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None, adaptive=True):
         if current_arch() is None:     # never restart a Taichi someone else started
@@ -371,42 +277,59 @@ class Glass:
         self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
         self.adaptive = bool(adaptive)  # `refine` the silhouette and contrast steps (see the module notes)
         max_triangles = max(int(max_triangles), 1)
-        max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
-        self._scene = _SCENES.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._layout = (self.width, self.height, self.ssaa)
+        self._room = (max(int(max_vertices or max_triangles // 2 + 2), 1), max_triangles)
+        self._ids = ti.ndarray(ti.i32, (self.height * self.ssaa, self.width * self.ssaa))
+        self._lin = ti.ndarray(ti.math.vec3, (self.height, self.width))
+        with _SCENES.lock:
+            self._scene = _SCENES.share(self._layout, self._room)   # the fields of its last use
         self._faces = None            # the topology the BVH was built for
-        self._image, self._image_key = _BLANK.take(), None
+        self._topology = self._mesh = None  # set_topology's and upload's arguments: the BVH and the last mesh
+        self._env = NO_IMAGE          # the last image of backdrop 'image'
         self.builds = 0               # BVH builds so far (refits are not counted)
         self.skip_escapes = True      # False: trace rays that leave a convex drop too (for tests)
         self.depth = 0
 
     def _reserve(self, n_vertices, n_faces):
-        s = self._scene
-        if n_vertices <= s.max_vertices and n_faces <= s.max_triangles:
-            return
-        max_vertices, max_triangles = max(n_vertices, s.max_vertices * 3 // 2), max(n_faces, s.max_triangles * 3 // 2)
-        _SCENES.give(s)
-        self._scene, self._faces = None, None
-        self._scene = _SCENES.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        max_vertices, max_triangles = self._room
+        if n_vertices > max_vertices or n_faces > max_triangles:
+            self._room = (max(n_vertices, max_vertices * 3 // 2), max(n_faces, max_triangles * 3 // 2))
+
+    def _claim(self) -> bool:
+        """Take the shared scene (into self._scene); whether it still holds this Glass's mesh. Call
+        with _SCENES.lock held, as everything that uses the scene."""
+        self._scene = _SCENES.share(self._layout, self._room)
+        return _SCENES.claim(self._scene, self)
+
+    def _load(self, topology: bool) -> None:
+        """The last mesh (and with `topology` its BVH) into the scene, and the refit."""
+        if topology:
+            set_topology(self._scene, *self._topology)
+        upload(self._scene, *self._mesh)
+        refit(self._scene, int(self.skip_escapes))
 
     def update(self, vertices, faces, uniforms=None):
         """Load a frame's mesh: build the BVH for new faces, else refit it to the moved vertices."""
         if self._scene is None:
             raise BadInput("renderer: already closed")
-        v, f = _check_mesh(vertices, faces)
+        v, f = check_mesh(vertices, faces)
         self._reserve(max(len(v), 1), max(len(f), 1))
-        s = self._scene
-        if self._faces is None or not np.array_equal(self._faces, f):
+        new_faces = self._faces is None or not np.array_equal(self._faces, f)
+        if new_faces:
             bvh = build_bvh(v, f)
             opp = opposite_vertices(f)
-            set_topology(s, f.reshape(-1), bvh["order"], bvh["right"], bvh["first"], bvh["count"],
-                         np.zeros(3, np.int32) if opp is None else opp.reshape(-1), int(opp is not None))
             self._faces, self.depth = f.copy(), bvh["depth"]
+            self._topology = (self._faces.reshape(-1), bvh["order"], bvh["right"], bvh["first"], bvh["count"],
+                              np.zeros(3, np.int32) if opp is None else opp.reshape(-1), int(opp is not None))
             self.builds += 1
         if uniforms is None:
             uniforms = np.zeros(N_UNIFORMS, np.float32)    # no walls
             uniforms[U_TINT:U_TINT + 3] = 1.0
-        upload(s, (v if len(v) else np.zeros((1, 3), np.float32)).reshape(-1), uniforms)
-        refit(s, int(self.skip_escapes))
+        # copies: loaded again after another Glass used the scene
+        self._mesh = (np.array(v if len(v) else np.zeros((1, 3), np.float32)).reshape(-1), np.array(uniforms))
+        with _SCENES.lock:
+            mine = self._claim()
+            self._load(topology=new_faces or not mine)
 
     def render(self, vertices, faces, camera=None, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
                backdrop="checker", environment=None, progress=False, walls=(), wall_size=WALL_SIZE) -> np.ndarray:
@@ -418,38 +341,37 @@ class Glass:
         ior, tint, bounces, mode, environment = check_options(ior, tint, bounces, backdrop, environment)
         if camera is not None and not isinstance(camera, Camera):
             raise BadInput(f"camera: expected a tifluid.render.Camera or None, got {type(camera).__name__}")
-        v, f = _check_mesh(vertices, faces)
-        camera = _fitted(camera, v, self.width / self.height)
-        img = self._environment(environment) if mode == IMAGE else self._image
+        v, f = check_mesh(vertices, faces)
+        camera = fitted_camera(camera, v, self.width / self.height)
+        env = self._environment(environment) if mode == IMAGE else NO_IMAGE
         block = wall_block(wall_squares(walls, v, wall_size))
-        self.update(v, f, np.concatenate([self._uniforms(camera, ior, tint, mode, img), block]))
+        uniforms = np.concatenate([self._uniforms(camera, ior, tint, mode, env), block])
 
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
         if progress is None:
             progress = self.width * self.height * self.ssaa ** 2 >= PROGRESS_SAMPLES
-        flat = image.reshape(-1)
-        if not progress:
-            trace(self._scene, img, flat, 0, self.height, mode, bounces)
-            if self.adaptive:
-                refine(self._scene, img, flat, 0, self.height, mode, bounces)
-            return image
-        from tqdm import tqdm
-
-        band = max(1, -(-self.height // 50))     # about 50 launches: the bar moves, the launches cost nothing
-        with tqdm(total=self.height, unit="row", file=sys.stderr, leave=False, desc="glass") as bar:
-            for y0 in range(0, self.height, band):
-                y1 = min(y0 + band, self.height)
-                trace(self._scene, img, flat, y0, y1, mode, bounces)
-                bar.update(y1 - y0)
-        if self.adaptive:  # after every band: `refine` reads the neighbours' first-pass colours
-            refine(self._scene, img, flat, 0, self.height, mode, bounces)
+        band = max(1, -(-self.height // 50)) if progress else self.height  # ~50 launches: the bar moves
+        with _SCENES.lock:  # the scene is the other Glasses' too: one frame at a time
+            self.update(v, f, uniforms)
+            s, img, frame = self._scene, texels_of(env), (image.reshape(-1), self._ids, self._lin)
+            if not progress:
+                trace(s, img, *frame, 0, self.height, mode, bounces)
+            else:
+                with tqdm(total=self.height, unit="row", file=sys.stderr, leave=False, desc="glass") as bar:
+                    for y0 in range(0, self.height, band):
+                        y1 = min(y0 + band, self.height)
+                        trace(s, img, *frame, y0, y1, mode, bounces)
+                        bar.update(y1 - y0)
+            if self.adaptive:  # after every band: `refine` reads the neighbours' first-pass colours
+                refine(s, img, *frame, 0, self.height, mode, bounces)
         return image
 
     def refined_share(self) -> float:
         """The share of the last frame's pixels that adaptive anti-aliasing traced again."""
-        return float(refined_share(self._scene))
+        with _SCENES.lock:
+            return float(refined_share(_SCENES.share(self._layout, self._room), self._ids, self._lin))
 
-    def _uniforms(self, camera, ior, tint, mode, img) -> np.ndarray:
+    def _uniforms(self, camera, ior, tint, mode, env) -> np.ndarray:
         eye, right, up, forward = camera._look()
         aspect = self.width / self.height
         tan_half = math.tan(math.radians(camera.fov) / 2)
@@ -457,10 +379,11 @@ class Glass:
         # The backdrop plane faces the camera; x, y on it in units of the view's half height there.
         half_height = tan_half * distance * (1.0 + PLANE_BEHIND)
         plane = np.asarray(camera.target, np.float64) + forward * distance * PLANE_BEHIND
+        _, rgb, img_mean = env
         mean = {CHECKER: (CHECKER_COLOURS[0] + CHECKER_COLOURS[1]) / 2, SKY: HORIZON,
-                SPLIT: (SPLIT_COLOURS[0] + SPLIT_COLOURS[1]) / 2, IMAGE: img.mean}[mode]
+                SPLIT: (SPLIT_COLOURS[0] + SPLIT_COLOURS[1]) / 2, IMAGE: img_mean}[mode]
         # The image covers the view: its half extents (in half heights) fit the frame's aspect.
-        img_aspect = img.cols / img.rows
+        img_aspect = rgb.shape[1] / rgb.shape[0]
         img_half_height = max(1.0, aspect / img_aspect)
         return np.concatenate([
             eye, right * aspect * tan_half, up * tan_half, forward, plane, right / half_height,
@@ -468,14 +391,13 @@ class Glass:
         ]).astype(np.float32)
 
     def _environment(self, path):
-        """The image for backdrop 'image', loaded once per file (and again when the file changes)."""
+        """(key, texels, mean) of the image for backdrop 'image', read once per file (and again when it changes)."""
         st = os.stat(path)
         key = (os.path.abspath(path), st.st_mtime_ns, st.st_size)
-        if key != self._image_key:
+        if key != self._env[0]:
             rgb = load_image(path)
-            self._release_image()
-            self._image, self._image_key = _Image(rgb), key
-        return self._image
+            self._env = (key, rgb, rgb.reshape(-1, 3).mean(axis=0))
+        return self._env
 
     def first_hits(self, origins, directions):
         """Closest hits of rays on the current mesh (the last `update` or `render`): the face index
@@ -486,9 +408,12 @@ class Glass:
         d = np.ascontiguousarray(directions, np.float32).reshape(-1, 3)
         if o.shape != d.shape:
             raise BadInput(f"first_hits: expected as many origins as directions, got {len(o)} and {len(d)}")
-        face, t = np.empty(len(o), np.int32), np.empty(len(o), np.float32)
-        if len(o):
-            hits(self._scene, o.reshape(-1), d.reshape(-1), face, t)
+        face, t = np.full(len(o), -1, np.int32), np.empty(len(o), np.float32)
+        if len(o) and self._mesh is not None:   # no mesh yet: every ray misses
+            with _SCENES.lock:
+                if not self._claim():
+                    self._load(topology=True)
+                hits(self._scene, o.reshape(-1), d.reshape(-1), face, t)
         t[face < 0] = np.inf
         return face, t
 
@@ -496,21 +421,16 @@ class Glass:
         """Face hit first by each ssaa sample's primary ray in the last frame, int64 (H*ssaa, W*ssaa); -1: none."""
         if self._scene is None:
             raise BadInput("renderer: already closed")
-        return self._scene.ids.to_numpy().astype(np.int64)
-
-    def _release_image(self):
-        if self._image_key is None:  # the blank image: back to the pool, with the compiled kernels
-            _BLANK.give(self._image)
-        else:
-            self._image.destroy()
+        return self._ids.to_numpy().astype(np.int64)
 
     def close(self):
-        """Hand the fields back to the pool: the next Glass of this size reuses them, and the
-        kernels compiled for them."""
+        """Free what is this Glass's own; the shared fields, and the kernels compiled for them, stay
+        for the other and the next Glasses of this size."""
         if self._scene is not None:
-            _SCENES.give(self._scene)
-            self._release_image()
-            self._scene = None
+            with _SCENES.lock:
+                _SCENES.release(self._scene, self)
+            self._scene = self._ids = self._lin = self._mesh = self._topology = None
+            self._env = NO_IMAGE
 
     def __enter__(self):
         return self

@@ -1,6 +1,6 @@
 """The triangle scene a ray tracer walks: a bounding volume hierarchy built in numpy once per
 topology (`build_bvh`, top down by the surface area heuristic, flattened depth first), its fields
-(`_Scene`), the per-frame upload and bottom-up refit, and the closest ray-triangle hit (`closest`).
+(`GlassFields`), the per-frame upload and bottom-up refit, and the closest ray-triangle hit (`closest`).
 tifluid.render.glass shades with it."""
 # No `from __future__ import annotations`: Taichi reads kernel annotations as live objects.
 
@@ -9,7 +9,7 @@ import math
 import numpy as np
 
 from tifluid.kernels.runtime import ti
-from tifluid.render.camera import LUT_SIZE, _gamma_lut, unit
+from tifluid.render.camera import LUT_SIZE, gamma_lut, unit
 from tifluid.render.walls import N_WALL_UNIFORMS
 
 LEAF = 4              # most triangles in a BVH leaf
@@ -99,8 +99,9 @@ def opposite_vertices(faces):
 
 
 @ti.data_oriented
-class _Scene:
-    """The fields of one Glass: mesh, BVH, uniforms and the per-sample face ids, in one SNodeTree."""
+class GlassFields:
+    """The fields the Glasses of one image size share, in one SNodeTree: mesh, BVH, uniforms (each
+    Glass's results of its last frame are its own: tifluid.render.glass)."""
 
     def __init__(self, width, height, ssaa, max_vertices, max_triangles):
         self.width, self.height, self.ssaa = width, height, ssaa
@@ -125,14 +126,10 @@ class _Scene:
         fb.place(self.n_faces, self.n_nodes, self.volume, self.orient, self.closed, self.convex, self.sigma)
         self.u = ti.field(ti.f32)
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
-        self.ids = ti.field(ti.i32)
-        fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.ids)
-        self.lin = ti.Vector.field(3, ti.f32)          # each pixel's first-pass colour (linear), for `refine`
-        fb.dense(ti.ij, (height, width)).place(self.lin)
         self.lut = ti.field(ti.i32)
         fb.dense(ti.i, LUT_SIZE).place(self.lut)
         self.tree = fb.finalize()
-        self.lut.from_numpy(_gamma_lut())
+        self.lut.from_numpy(gamma_lut())
 
     def destroy(self):
         self.tree.destroy()

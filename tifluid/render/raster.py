@@ -28,8 +28,9 @@ import numpy as np
 
 from tifluid.render import walls as walls_render
 from tifluid.kernels.runtime import Pool, current_arch, init, ti
-from tifluid.render.camera import LUT_SIZE, SSAA, Camera, _check_colour, _check_mesh, _check_size, _fitted, _gamma_lut, _to_linear, _unit, unit, vec3_at
+from tifluid.render.camera import LUT_SIZE, SSAA, Camera, check_colour, check_mesh, check_size, fitted_camera, gamma_lut, to_linear, unit_vector, unit, vec3_at
 from tifluid.core.errors import BadInput
+from tifluid.io import mesh_files
 from tifluid.io.frames import write_png
 
 SHADINGS = ("flat", "gouraud", "phong", "glass")   # glass: ray traced (tifluid.render.glass)
@@ -130,10 +131,14 @@ def transform(u: ti.template(), p):
 FLAT, GOURAUD, PHONG = 0, 1, 2
 
 
+VisibilityBuffer = ti.types.ndarray(dtype=ti.u64, ndim=1)   # one word per ssaa sample, row by row
+
+
 @ti.data_oriented
 class _Buffers:
-    """All fields of one Renderer, in one SNodeTree. Replaced as a whole when a bigger mesh comes,
-    so each instance gets its own compiled kernels."""
+    """The fields the Renderers of one image size share, in one SNodeTree: each frame's scratch. The
+    visibility buffer is each Renderer's own (`triangle_ids` reads its last frame), a kernel argument.
+    Replaced as a whole when a bigger mesh comes (the kernels then compile again, once)."""
 
     def __init__(self, width, height, ssaa, max_vertices, max_triangles):
         self.width, self.height, self.ssaa = width, height, ssaa
@@ -147,8 +152,6 @@ class _Buffers:
         fb.dense(ti.i, max_vertices).place(self.pos, self.normal, self.vcol, self.scr, self.inv_w)
         self.tri = ti.Vector.field(3, ti.i32)
         fb.dense(ti.i, max_triangles).place(self.tri)
-        self.vbuf = ti.field(ti.u64)                 # visibility buffer, one word per ssaa sample
-        fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.vbuf)
         self.u = ti.field(ti.f32)
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
         self.tree = fb.finalize()
@@ -156,7 +159,8 @@ class _Buffers:
     @ti.kernel
     def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
                      faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), gouraud: ti.template()):
+                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), vbuf: VisibilityBuffer,
+                     gouraud: ti.template()):
         """`verts` (N, 3) and `faces` (F, 3) come flattened: 1-D indexing is much cheaper in Taichi.
         `gouraud` (like shade's mode, wire and walls) is a compile-time choice: each kernel compiles
         only the branch a frame uses, which keeps Taichi's per-process front end short."""
@@ -200,11 +204,11 @@ class _Buffers:
             if ti.static(gouraud):
                 self.vcol[v] = lit(vec3_at(self.u, U_ALBEDO), n, vec3_at(self.u, U_LIGHT),
                                    vec3_at(self.u, U_HALF))
-        for y, x in self.vbuf:
-            self.vbuf[y, x] = ti.u64(EMPTY)
+        for k in range(self.height * self.ssaa * self.width * self.ssaa):
+            vbuf[k] = ti.u64(EMPTY)
 
     @ti.kernel
-    def cover(self, n_faces: ti.i32):
+    def cover(self, vbuf: VisibilityBuffer, n_faces: ti.i32):
         w_max = self.width * self.ssaa - 1
         h_max = self.height * self.ssaa - 1
         for f in range(n_faces):
@@ -232,19 +236,24 @@ class _Buffers:
                         if w0 >= 0 and w1 >= 0 and w2 >= 0:
                             # 1/w is affine in screen space, so plain barycentrics interpolate it.
                             inv_w = (ti.f32(w0) * iw[0] + ti.f32(w1) * iw[1] + ti.f32(w2) * iw[2]) * inv_area
-                            ti.atomic_min(self.vbuf[y, x], depth_key(inv_w, f))
+                            ti.atomic_min(vbuf[self.at(x, y)], depth_key(inv_w, f))
                         # Edge functions are linear in x: step by d/dx times one pixel.
                         w0 += (c[1] - b[1]) * ONE
                         w1 += (a[1] - c[1]) * ONE
                         w2 += (b[1] - a[1]) * ONE
 
     @ti.func
-    def sample(self, px, py, mode: ti.template(), wire: ti.template(), walls: ti.template()):
+    def at(self, px, py):
+        """Where ssaa sample (px, py) is in a visibility buffer: a flat index, the row length a constant."""
+        return py * (self.width * self.ssaa) + px
+
+    @ti.func
+    def sample(self, vbuf: ti.template(), px, py, mode: ti.template(), wire: ti.template(), walls: ti.template()):
         """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer, or of a wall in
         front of it (the sample's word is then cleared: `triangle_ids` reports what is visible)."""
         s = ti.static(self.ssaa)
         colour = ti.math.vec3(0.0)
-        key = self.vbuf[py, px]
+        key = vbuf[self.at(px, py)]
         covered = key != ti.u64(EMPTY)
         f = ti.i32(key & ti.u64(0xFFFFFFFF))
         i, j, k = 0, 0, 0
@@ -271,7 +280,7 @@ class _Buffers:
                 n = walls_render.normal_of(self.u, U_WALLS, wall.k)
                 diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
                 colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
-                self.vbuf[py, px] = ti.u64(EMPTY)
+                vbuf[self.at(px, py)] = ti.u64(EMPTY)
                 on_wall = True
         if not covered and not on_wall:
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
@@ -296,7 +305,7 @@ class _Buffers:
 
     @ti.kernel
     def shade(self, out: ti.types.ndarray(dtype=ti.u8, ndim=1), lut: ti.types.ndarray(dtype=ti.i32, ndim=1),
-              mode: ti.template(), wire: ti.template(), walls: ti.template()):
+              vbuf: VisibilityBuffer, mode: ti.template(), wire: ti.template(), walls: ti.template()):
         """`out`: the (H, W, 3) image, flattened (1-D indexing is much cheaper in Taichi); `lut`: linear
         light to sRGB bytes (an argument, not a field: no upload kernel to compile)."""
         s = ti.static(self.ssaa)
@@ -306,7 +315,7 @@ class _Buffers:
             y, x = pixel // self.width, pixel % self.width
             c = ti.math.vec3(0.0)
             for sy, sx in ti.ndrange(s, s):
-                c += self.sample(x * s + sx, y * s + sy, mode, wire, walls)
+                c += self.sample(vbuf, x * s + sx, y * s + sy, mode, wire, walls)
             # Box filter in linear light, then gamma through the table.
             q = ti.math.clamp(c * (1.0 / (s * s)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
             for ch in ti.static(range(3)):
@@ -316,11 +325,11 @@ class _Buffers:
         self.tree.destroy()
 
 
-_BUFFERS = Pool(_Buffers)  # (width, height, ssaa, max_vertices, max_triangles) -> buffers
+_BUFFERS = Pool(_Buffers)  # (width, height, ssaa), room (max_vertices, max_triangles) -> the shared buffers
 
 
-_LINE_LINEAR = _to_linear(LINE)
-_LUT = _gamma_lut()
+_LINE_LINEAR = to_linear(LINE)
+_LUT = gamma_lut()
 
 
 # --------------------------------------------------------------------------------------------
@@ -332,33 +341,32 @@ _LUT = _gamma_lut()
 # --------------------------------------------------------------------------------------------
 
 class Renderer:
-    """An offscreen renderer of one image size; keeps its buffers between frames.
+    """An offscreen renderer of one image size. Every Renderer of one size draws in the same buffers,
+    and so with the same compiled kernels, each into a visibility buffer of its own.
 
     A mesh bigger than the buffers reallocates them (and recompiles the kernels) once.
-    Call `close()` (or use it as a context manager) to free the buffers.
+    Call `close()` (or use it as a context manager) to free its visibility buffer.
     """
 
     def __init__(self, width=300, height=300, ssaa=1, max_triangles=81920, max_vertices=None):
-        _check_size(width, height, ssaa)
+        check_size(width, height, ssaa)
         if current_arch() is None:     # never restart a Taichi someone else started
             init("cpu")
         self.width, self.height, self.ssaa = int(width), int(height), int(ssaa)
         max_triangles = max(int(max_triangles), 1)
         max_vertices = max(int(max_vertices or max_triangles // 2 + 2), 1)
-        self._buf = _BUFFERS.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        self._layout, self._room = (self.width, self.height, self.ssaa), (max_vertices, max_triangles)
+        with _BUFFERS.lock:  # _buf: the shared buffers its last frame used
+            self._buf = _BUFFERS.share(self._layout, self._room)
+        self._vbuf = ti.ndarray(ti.u64, self.height * self.ssaa * self.width * self.ssaa)  # None: closed
         self._glass = None       # the ray tracer, made on the first glass frame
         self._last = "raster"    # which one drew the last frame (for triangle_ids)
 
     def _reserve(self, n_vertices, n_faces):
-        """Make room for a mesh: a new, 1.5x bigger set of buffers (and kernels) when it does not fit."""
-        b = self._buf
-        if n_vertices <= b.max_vertices and n_faces <= b.max_triangles:
-            return
-        max_vertices = max(n_vertices, b.max_vertices * 3 // 2)
-        max_triangles = max(n_faces, b.max_triangles * 3 // 2)
-        _BUFFERS.give(b)
-        self._buf = None
-        self._buf = _BUFFERS.take(self.width, self.height, self.ssaa, max_vertices, max_triangles)
+        """Make room for a mesh: ask for 1.5x bigger buffers (and kernels) when it does not fit."""
+        max_vertices, max_triangles = self._room
+        if n_vertices > max_vertices or n_faces > max_triangles:
+            self._room = (max(n_vertices, max_vertices * 3 // 2), max(n_faces, max_triangles * 3 // 2))
 
     def render(self, vertices, faces, camera=None, shading="phong", wireframe=False,
                background=BACKGROUND, colour=WATER, ior=1.33, tint=(1.0, 1.0, 1.0), bounces=6,
@@ -370,15 +378,15 @@ class Renderer:
         `tifluid.render.glass.Glass.render`) and ignored by the other shadings; glass ignores wireframe,
         background and colour. walls: (point, normal) pairs, each drawn as a checkered square
         `wall_size` droplet radii from its centre to a side, under the drop (`tifluid.render.walls`)."""
-        if self._buf is None:
+        if self._vbuf is None:
             raise BadInput("renderer: already closed")
         if shading not in SHADINGS:
             raise BadInput(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
         if camera is not None and not isinstance(camera, Camera):
             raise BadInput(f"camera: expected a tifluid.render.Camera or None, got {type(camera).__name__}")
-        bg = _to_linear(_check_colour("background", background, allow_pair=True))
-        albedo = _to_linear(_check_colour("colour", colour, allow_pair=False)[0])
-        v, f = _check_mesh(vertices, faces)
+        bg = to_linear(check_colour("background", background, allow_pair=True))
+        albedo = to_linear(check_colour("colour", colour, allow_pair=False)[0])
+        v, f = check_mesh(vertices, faces)
         if shading == "glass":
             return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress, walls,
                                       wall_size)
@@ -387,11 +395,11 @@ class Renderer:
         self._reserve(len(v), len(f))
 
         aspect = self.width / self.height
-        camera = _fitted(camera, v, aspect)
+        camera = fitted_camera(camera, v, aspect)
         eye, right, up, forward = camera._look()
-        light = _unit(-forward + 0.55 * up - 0.35 * right)     # a headlight, raised up and to the left
+        light = unit_vector(-forward + 0.55 * up - 0.35 * right)     # a headlight, raised up and to the left
         # Viewer at infinity (OpenGL's default): one half vector for the whole frame.
-        half = _unit(light - forward)
+        half = unit_vector(light - forward)
         tan_half = np.tan(np.radians(camera.fov) / 2)
         uniforms = np.concatenate([
             (camera.projection(aspect) @ camera.view_matrix()).ravel(),   # U_MVP
@@ -400,13 +408,14 @@ class Renderer:
         ]).astype(np.float32)
         mode = SHADINGS.index(shading)
 
-        b = self._buf
         if len(v) == 0:
             v = np.zeros((1, 3), np.float32)
-        b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, mode == GOURAUD)
-        b.cover(len(f))
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
-        b.shade(image.reshape(-1), _LUT, mode, bool(wireframe), len(squares) > 0)     # writes straight into the numpy array
+        with _BUFFERS.lock:     # the buffers are the other Renderers' too: one frame at a time
+            b = self._buf = _BUFFERS.share(self._layout, self._room)
+            b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, self._vbuf, mode == GOURAUD)
+            b.cover(self._vbuf, len(f))
+            b.shade(image.reshape(-1), _LUT, self._vbuf, mode, bool(wireframe), len(squares) > 0)  # into image
         self._last = "raster"
         return image
 
@@ -414,7 +423,7 @@ class Renderer:
         from tifluid.render import glass
 
         if self._glass is None:
-            self._glass = glass.Glass(self.width, self.height, self.ssaa, max_triangles=self._buf.max_triangles)
+            self._glass = glass.Glass(self.width, self.height, self.ssaa, max_triangles=self._room[1])
         # Glass.render checks its options and fits the camera itself.
         image = self._glass.render(v, f, camera, ior=ior, tint=tint, bounces=bounces, backdrop=backdrop,
                                    environment=environment, progress=progress, walls=walls, wall_size=wall_size)
@@ -424,21 +433,19 @@ class Renderer:
     def triangle_ids(self) -> np.ndarray:
         """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty.
         After a glass frame: the triangle each sample's primary ray hits first."""
-        if self._buf is None:
+        if self._vbuf is None:
             raise BadInput("renderer: already closed")
         if self._last == "glass":
             return self._glass.triangle_ids()
-        key = self._buf.vbuf.to_numpy()
+        key = self._vbuf.to_numpy().reshape(self.height * self.ssaa, self.width * self.ssaa)
         ids = (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
         ids[key == np.uint64(EMPTY)] = -1
         return ids
 
     def close(self):
-        """Hand the buffers back to the pool: the next Renderer of this size reuses them, and their
-        compiled kernels, instead of compiling again."""
-        if self._buf is not None:
-            _BUFFERS.give(self._buf)
-            self._buf = None
+        """Free the visibility buffer; the shared buffers, and their compiled kernels, stay for the
+        other and the next Renderers of this size."""
+        self._vbuf = None
         if self._glass is not None:
             self._glass.close()
             self._glass = None
@@ -460,7 +467,7 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
     """One-off render. Reuses one cached Renderer while the image size stays the same (not thread-safe:
     give each thread, or each long-lived job, its own `Renderer`). The glass options are `Renderer.render`'s; progress=None shows a bar only for a
     large glass frame."""
-    _check_size(width, height, ssaa)
+    check_size(width, height, ssaa)
     key = (int(width), int(height), int(ssaa))
     r = _shared.get(key)
     if r is None:
@@ -474,10 +481,8 @@ def render(vertices, faces, camera=None, width=300, height=300, shading="phong",
 
 
 def render_file(mesh_path, out_png, **kwargs) -> np.ndarray:
-    """Render a mesh file (any closed mesh `tifluid.geometry.meshes.load` accepts) to a PNG, written atomically."""
-    from tifluid.geometry import meshes
-
-    image = render(*meshes.load(mesh_path), **kwargs)
+    """Render a mesh file (any closed mesh `tifluid.io.mesh_files.load` accepts) to a PNG, written atomically."""
+    image = render(*mesh_files.load(mesh_path), **kwargs)
     write_png(out_png, image)
     return image
 

@@ -24,8 +24,9 @@ import math
 import numpy as np
 
 from tifluid.kernels.runtime import ti
-from tifluid.render.camera import _to_linear
+from tifluid.render.camera import to_linear
 from tifluid.core.errors import BadInput
+from tifluid.geometry.vectors import plane_axes
 
 MAX_WALLS = 8
 STRIDE = 15                   # per wall: its point, e1 / cell, e2 / cell, normal (3 each), the square's centre
@@ -36,7 +37,7 @@ TIE = 1e-4                    # tie tolerance, as a fraction of the droplet radi
 INF = 1e30
 
 WALL_COLOURS = ((0.90, 0.88, 0.83), (0.60, 0.56, 0.50))   # checker cells (display sRGB): even, odd
-WALL_LINEAR = tuple(_to_linear(c) for c in WALL_COLOURS)
+WALL_LINEAR = tuple(to_linear(c) for c in WALL_COLOURS)
 
 WallHit = ti.types.struct(t=ti.f32, k=ti.i32, odd=ti.i32)   # k: the wall (-1: none); odd: the cell's parity
 
@@ -60,16 +61,6 @@ def check_walls(walls) -> list:
             raise BadInput("walls: expected a nonzero normal, got (0, 0, 0)")
         out.append((p, n / length))
     return out
-
-
-def plane_axes(normal) -> tuple:
-    """Two unit axes (e1, e2) in the plane, e1 x e2 = normal: e1 is the world axis least along the
-    normal (the first of x, y, z on a tie), less its part along the normal."""
-    n = np.asarray(normal, np.float64)
-    a = np.eye(3)[int(np.argmin(np.abs(n)))]
-    e1 = a - n * (a @ n)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
 
 
 def wall_squares(walls, vertices, size=WALL_SIZE) -> list:

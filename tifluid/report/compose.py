@@ -9,10 +9,12 @@ Surface Evolver, when installed, starts from each member's *final* shape (the sp
 result) and minimises its area at that volume: where it rounds a deformed shape again, the
 deformation belongs to the spring model, not to surface tension. Beside it, each spring-model
 member's start mesh runs under `model = "surface-tension"` until it converges (at most
-`report.tension_max_steps`): its final shape, its numbers, and each column's wall time (the run,
-the tension run, Evolver). A liquid member gets its energies and mode amplitudes over time with
-Rayleigh's period, its measured period and (viscous) decay rate; a member with several
-droplets, its droplet count, volumes and merges/splits (tifluid.report.physics); members on walls,
+`report.tension_max_steps`; a model's `capabilities.compare_with` names that model): its final
+shape, its numbers, and each column's wall time (the run, the tension run, Evolver). Each model
+adds its own sections (tifluid.models.registry.ReportSection): a liquid member gets its energies
+and mode amplitudes over time with Rayleigh's period, its measured period and (viscous) decay
+rate; a member with several droplets, its droplet count, volumes and merges/splits
+(tifluid.report.physics); members on walls,
 their contact angles beside Young's and the exact cap, in one Walls table (tifluid.report.walls;
 Evolver's closed-mesh minimiser is not run on them). Every render of every member shares one
 camera distance and field of view (framed on the largest shape shown), so sizes compare across
@@ -54,8 +56,9 @@ from tifluid.config import presets
 from tifluid.report import physics as report_physics
 from tifluid.report import runs as report_runs
 from tifluid.report import walls as report_walls
-from tifluid.app import runner
+from tifluid.sim import runner
 from tifluid.core.errors import BadInput
+from tifluid.models import registry
 from tifluid.report.pages import EVOLVER_ROW, PLOTS, TABLE, TENSION_ROW, contact_sheet, fmt, metric_rows, plot, png_bytes, summary_rows, to_html, to_markdown
 
 DEFAULT_PRESET = "compare-topology"
@@ -287,13 +290,13 @@ def render_member(member: Member, shapes: dict, camera) -> dict:
 # The report
 # ------------------------------------------------------------------------------------------
 
-def _evolver_entry(found, faces, final: dict, volume0: float, status: str) -> dict:
-    """Surface Evolver's result `found` (vertices, or None) from the member's final shape."""
+def _evolver_entry(found, faces, final: dict, volume0: float, status: str, note: str = "") -> dict:
+    """Surface Evolver's result `found` (vertices, or None) from the member's final shape; `note`:
+    why not, where the member's model says (its status is then the model's name)."""
     if status != "ok":
-        text = {"not installed": NOT_INSTALLED, "failed": "Surface Evolver did not finish (error or timeout)",
-                "skipped": "not run: the run diverged",
-                "liquid": "not run: a liquid's shape is in motion, not at an area minimum",
-                "walls": "not run: its closed-mesh minimiser does not apply to a drop open on a wall"}[status]
+        text = note or {"not installed": NOT_INSTALLED, "failed": "Surface Evolver did not finish (error or timeout)",
+                        "skipped": "not run: the run diverged",
+                        "walls": "not run: its closed-mesh minimiser does not apply to a drop open on a wall"}[status]
         return {"status": status, "text": text, "kind": None, "metrics": None, "table": None}
     m = _clean(metrics.shape_metrics(found, faces))
     v = verdict(m, final)
@@ -319,9 +322,10 @@ def _tension_entry(run, volume0: float, model: str) -> dict:
 
 
 def finding(members: list, evolver_used: bool) -> str:
-    """One sentence from the verdicts: which meshes the spring model deforms, and whether the
-    surface-tension model on the same mesh, and Evolver from the deformed shape, make them round."""
-    springs = [m for m in members if m["model"] == "paper"]
+    """One sentence from the verdicts: which meshes the spring model (a model with a comparison
+    column, `compare_with`) deforms, and whether the surface-tension model on the same mesh, and
+    Evolver from the deformed shape, make them round."""
+    springs = [m for m in members if registry.get(m["model"]).capabilities.compare_with]
     if not springs:
         return f"{len(members)} members, physical models only: see each member's section."
     n = len(springs)
@@ -369,16 +373,17 @@ def _runs(settings, members, say, progress) -> list:
     use_evolver, out = evolver.available(), []
     for member in members:
         p = member.preset
+        can = registry.get(p.forces.model).capabilities
         say(f"{member.name}: {p.forces.model} model ({member.path})")
         run = report_runs.simulate(p, settings.checkpoints, progress, member.name)
         tension = None
-        if p.forces.model == "paper":
+        if can.compare_with:
             say(f"{member.name}: the same mesh under surface tension, until it converges")
-            tension = report_runs.simulate(report_runs.tension_preset(p, settings.tension_max_steps), (), progress,
-                                           f"{member.name} (surface tension)")
+            compared = report_runs.tension_preset(p, settings.tension_max_steps, can.compare_with)
+            tension = report_runs.simulate(compared, (), progress, f"{member.name} (surface tension)")
         found, e_status, e_wall = None, "not installed", None
-        if p.forces.model == "liquid" or p.walls:
-            e_status = "liquid" if p.forces.model == "liquid" else "walls"
+        if can.evolver_note or p.walls:
+            e_status = p.forces.model if can.evolver_note else "walls"
         elif use_evolver and run.status != "diverged":
             say(f"{member.name}: Surface Evolver from the final shape, {settings.evolver_iterations} iterations")
             found, e_wall = report_runs.evolver_from(run.snapshots[run.final], settings.evolver_iterations)
@@ -387,6 +392,11 @@ def _runs(settings, members, say, progress) -> list:
             e_status = "skipped"
         out.append((run, tension, found, e_status, e_wall))
     return out
+
+
+def _no_sections() -> dict:
+    """Every model's report-section key (the liquid's "liquid") as None: report.json has them all."""
+    return {s.key: None for m in registry.models() for s in m.capabilities.report_sections}
 
 
 def _write_report(settings, members, out: Path, overrides, progress) -> Path:
@@ -401,6 +411,7 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
     pngs, entries = {}, []
     for member, (run, tension, found, e_status, e_wall), steps, camera in zip(members, runs, shown, views):
         p, final, name, folder = member.preset, run.final, member.name, out / member.name
+        can = registry.get(p.forces.model).capabilities
         last = run.snapshots[final]
         fileio.write_text(folder / "metrics.csv", runner.metrics_csv([r for rows in run.rows for r in rows]))
         fileio.write_bytes(folder / "final.ply", runner.ply_bytes(last.x, last.faces))
@@ -437,21 +448,19 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
             "requested_steps": run.limit, "preset_steps": member.preset_steps,
             "status": run.status, "message": run.message, "verdict": v, "table": table,
             "tension": _tension_entry(tension, volume0, p.forces.model),
-            "evolver": _evolver_entry(found, last.faces, clean[final], volume0, e_status),
+            "evolver": _evolver_entry(found, last.faces, clean[final], volume0, e_status, can.evolver_note),
             "times": {"run_s": run.wall_s, "tension_s": tension.wall_s if tension else None, "evolver_s": e_wall},
             "images": paths | {"sheet_steps": steps},
             "camera": {"distance": camera.distance, "fov": camera.fov}, "files": files,
             "series": {k: [r.get(k) for r in clean] for k in ("step", *metrics.FIELDS)},
-            "events": run.events, "liquid": None, "droplets": None,
+            "events": run.events, **_no_sections(), "droplets": None,
             "walls": report_walls.walls(run.rows[-1], p) if p.walls else None,
         }
-        if p.forces.model == "liquid":
-            plots = (f"{name}/energy.png", f"{name}/modes.png")
-            entry["liquid"] = report_physics.liquid(run, p, plots)
-            pngs[plots[0]] = png_bytes(report_physics.energy_plot(run, p, name))
-            pngs[plots[1]] = png_bytes(report_physics.mode_plot(run, entry["liquid"], name))
+        for section in can.report_sections:  # the model's own (the liquid's energies and modes)
+            entry[section.key], images = section.make(run, p, name)
+            pngs |= {path: png_bytes(image) for path, image in images.items()}
         if max(len(rows) for rows in run.rows) > 1:
-            entry["droplets"] = report_physics.droplets(run, p.forces.model == "liquid", f"{name}/droplets.png")
+            entry["droplets"] = report_physics.droplets(run, can.timed, f"{name}/droplets.png")
             pngs[f"{name}/droplets.png"] = png_bytes(report_physics.droplet_plot(run, entry["droplets"], name))
         entries.append(entry)
 
@@ -484,7 +493,7 @@ def _write_report(settings, members, out: Path, overrides, progress) -> Path:
         pngs[report["plots"][key]] = png_bytes(plot(entries, key, label, scale))
     for path, png in pngs.items():
         fileio.write_bytes(out / path, png)
-    fileio.write_json(out / "report.json", runner._plain(report))
+    fileio.write_json(out / "report.json", fileio.json_ready(report))
     fileio.write_text(out / "report.md", to_markdown(report))
     fileio.write_text(out / "report.html", to_html(report, pngs))
     say(f"wrote {out / 'report.html'}")

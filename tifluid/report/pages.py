@@ -8,6 +8,7 @@ import base64
 import html
 import io
 
+import imageio.v3 as iio
 import numpy as np
 
 TABLE = (("pole_ratio", "pole ratio"), ("axis_ratio", "axis ratio"), ("sphericity", "sphericity"),
@@ -33,8 +34,6 @@ def fmt(value) -> str:
 
 
 def png_bytes(image: np.ndarray) -> bytes:
-    import imageio.v3 as iio
-
     buffer = io.BytesIO()
     iio.imwrite(buffer, np.ascontiguousarray(image), extension=".png")
     return buffer.getvalue()
@@ -93,6 +92,12 @@ def metric_rows(member: dict) -> list:
     else:
         rows.append([member["name"], EVOLVER_ROW, e["text"]])
     return rows
+
+
+def member_sections(member: dict) -> list:
+    """A member's own sections, in its entry's order: each entry holding a "section" (a model's,
+    such as the liquid's energies and modes; the droplets over the run)."""
+    return [v["section"] for v in member.values() if isinstance(v, dict) and isinstance(v.get("section"), dict)]
 
 
 def seconds(value) -> str:
@@ -219,7 +224,7 @@ def to_html(report: dict, pngs: dict) -> str:
         parts.append(f"<figure class=\"sheet\"><img src=\"{data_uri(pngs[img['sheet']])}\" alt=\"{e(m['name'])} at "
                      f"steps {steps}\"><figcaption>through the run: steps {steps} (left to right, top to bottom)"
                      "</figcaption></figure></div>")
-        parts += [_section_html(m[k]["section"], pngs) for k in ("liquid", "droplets") if m.get(k)]
+        parts += [_section_html(section, pngs) for section in member_sections(m)]
     body = "\n".join(parts)
     return (f"<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             f"<title>{e(report['name'])} — tifluid report</title>\n<style>{CSS}</style>\n</head>\n"
@@ -259,7 +264,7 @@ def to_markdown(report: dict) -> str:
                 + (f" — {m['message']}" if m["message"] else ""), "",
                 f"{m['description']} ({m['vertices']} vertices, {steps_note(m)})", "", pictures, "",
                 f"Steps {', '.join(map(str, img['sheet_steps']))}:", "", f"![contact sheet]({img['sheet']})"]
-        out += [line for k in ("liquid", "droplets") if m.get(k) for line in _section_md(m[k]["section"])]
+        out += [line for section in member_sections(m) for line in _section_md(section)]
     return "\n".join(out) + "\n"
 
 

@@ -18,9 +18,10 @@ import numpy as np
 
 from tifluid.io import evolver
 from tifluid.geometry import meshes
-from tifluid.app import runner
+from tifluid.io.progress import progress_bar
 from tifluid.sim.driver import Driver
 from tifluid.core.errors import Diverged
+from tifluid.models import registry
 
 MAX_SNAPSHOTS = 64
 SHEET_FRAMES = 8
@@ -85,7 +86,7 @@ def simulate(preset, keep=(), progress: bool = False, name: str = "") -> Run:
     driver = Driver(preset)
     run = Run(rows=[_rows(driver)], snapshots={0: _shape(driver)}, limit=driver.limit)
     keep, every = set(keep), 1
-    bar = runner.progress_bar(progress, driver.limit, desc=name or None)
+    bar = progress_bar(progress, driver.limit, desc=name or None)
     try:
         while not driver.finished:
             driver.advance(1)
@@ -118,10 +119,11 @@ def sheet_steps(run: Run, frames: int = SHEET_FRAMES) -> list:
     return sorted({int(kept[np.abs(kept - w).argmin()]) for w in wanted} | {0, run.final})
 
 
-def tension_preset(preset, max_steps: int = TENSION_MAX_STEPS):
-    """The same preset (mesh, droplets, render) under `model = "surface-tension"`, in f64, until
-    it converges (at most `max_steps`)."""
-    forces = dataclasses.replace(preset.forces, model="surface-tension")
+def tension_preset(preset, max_steps: int = TENSION_MAX_STEPS, model: str = ""):
+    """The same preset (mesh, droplets, render) under `model` (the member's model's `compare_with`:
+    the paper's is "surface-tension"), in f64, until it converges (at most `max_steps`)."""
+    model = model or registry.get(preset.forces.model).capabilities.compare_with
+    forces = dataclasses.replace(preset.forces, model=model)
     run = dataclasses.replace(preset.run, steps=None, max_steps=max_steps, duration=None, dtype="f64")
     return dataclasses.replace(preset, forces=forces, run=run)
 

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 
+from tifluid.geometry.meshes import cap_radius
+
 KEYS = ("contact_angle", "contact_angle_min", "contact_angle_max", "cap_height", "base_radius", "wetted_area")
 HEAD = ("mesh", "droplet", "wall", "Young θ (°)", "measured θ mean (°)", "min / max (°)", "mean − Young (°)",
         "height h", "exact cap h", "h error", "base radius a", "exact cap a", "a error")
@@ -25,7 +27,7 @@ def exact_cap(theta_deg: float, volume: float) -> dict:
     """The zero-gravity spherical cap of contact angle θ holding `volume`: radius, base radius,
     height and wetted (base) area."""
     c = math.cos(math.radians(theta_deg))
-    r = (3 * volume / (math.pi * (2 - 3 * c + c ** 3))) ** (1 / 3)
+    r = cap_radius(theta_deg, volume)
     a = r * math.sin(math.radians(theta_deg))
     return {"radius": r, "base_radius": a, "height": r * (1 - c), "wetted_area": math.pi * a * a}
 

@@ -1,24 +1,26 @@
 """The one place that turns a preset into objects: meshes -> Scene and State -> integrator.
 
-Adding a mesh kind touches GENERATORS (and presets.MESH_KINDS); adding a model touches
-`integrator`. Nothing here writes files.
+Adding a mesh kind touches GENERATORS (and presets.MESH_KINDS); a model is a plugin
+(tifluid.models.registry) whose factory `integrator` calls. Nothing here writes files.
 """
 from __future__ import annotations
 
 import os
-import sys
 from dataclasses import replace
 
 import numpy as np
 
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
-from tifluid.models.paper import constants as model
+from tifluid.io import mesh_files
+from tifluid.sim import checkpoint
+from tifluid.models import registry
 from tifluid.core.errors import BadInput
 from tifluid.config.presets import Preset
 from tifluid.core.scene import BoxClamp, Droplet, Scene, Wall
 from tifluid.core.state import State
 from tifluid.core.topology import Topology
+from tifluid.models.tension.wetting import volumes
 
 GENERATORS = {
     "octasphere": lambda m: meshes.octasphere(m.level),
@@ -30,7 +32,6 @@ GENERATORS = {
     "capsule": lambda m: meshes.capsule(m.radius, m.length * m.radius, m.around, m.wavenumber / m.radius, m.amplitude),
 }
 SIZED = ("capsule",)  # kinds built at their own size: `radius` is theirs, not an equal-volume sphere's
-BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
 BYTES_PER_VERTEX = 600  # fields, CSR, numpy copies and metrics temporaries, measured generously
 
 
@@ -41,14 +42,15 @@ def droplet_mesh(preset: Preset, spec, index: int = 0):
         return _wall_mesh(preset, spec)
     if spec.kind == "file":
         path = os.path.join(preset.base_dir, spec.path)
-        vertices, faces = meshes.load(path)
+        vertices, faces = mesh_files.load(path)
         _check_memory(len(vertices), path)
     else:
         _check_memory(_vertex_count(spec), f"{preset.source}: [mesh]")  # before the generator allocates
         vertices, faces = GENERATORS[spec.kind](spec)
     if spec.kind not in SIZED:
         vertices, faces = meshes.normalised(vertices, faces, spec.radius)
-    if spec.mode and spec.amplitude and preset.forces.model != "liquid":  # the liquid adds it after relaxing
+    own_mode = registry.get(preset.forces.model).capabilities.own_mode  # the liquid adds it after relaxing
+    if spec.mode and spec.amplitude and not own_mode:
         vertices = meshes.legendre_mode(vertices, spec.mode, spec.amplitude)
     if spec.perturb:
         noise = np.random.default_rng(preset.run.seed + index).normal(size=vertices.shape)
@@ -100,8 +102,6 @@ def settled_caps(preset: Preset) -> list:
 
 def _closed_volume(v, f) -> float:
     """The volume an open mesh encloses with the walls: its rims closed by fans to their centroids."""
-    from tifluid.core.topology import Topology
-
     points, faces = [v], [f]
     for k, loop in enumerate(Topology.of(f, len(v)).boundary_loops):
         centre = len(v) + k
@@ -150,13 +150,11 @@ def scene(preset: Preset):
                      for k, ((v, f), spec) in enumerate(zip(parts, specs)))
     walls = tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle) for w in preset.walls)
     if walls:  # open drops: their volumes as the model measures them (origin on the wall, plus bases)
-        from tifluid.models.tension.wetting import volumes
-
         x = np.concatenate([v for v, _ in parts])
         measured = volumes(Scene(topology, droplets, walls), x)
         droplets = tuple(replace(d, volume=float(vol)) for d, vol in zip(droplets, measured))
     colliders = walls
-    if preset.forces.model == "paper":
+    if registry.get(preset.forces.model).capabilities.box:
         colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
         _check_fits(preset, parts, colliders[0].half)
     x = np.concatenate([v for v, _ in parts])
@@ -165,12 +163,11 @@ def scene(preset: Preset):
 
 def _saved_scene(preset: Preset):
     """The scene and state a `[run] start` file holds (a poked drop saved by the viewer), at step 0."""
-    from tifluid.sim import checkpoint
-
     saved = checkpoint.read(os.path.join(preset.base_dir, preset.run.start))
     state = saved["state"]
-    state.step, state.time = 0, 0.0
-    colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),) if preset.forces.model == "paper" else ()
+    state.step, state.time, state.held = 0, 0.0, {}  # a start: the model's own numbers afresh
+    box = registry.get(preset.forces.model).capabilities.box
+    colliders = (BoxClamp(tuple(b / 2 for b in preset.run.box)),) if box else ()
     return Scene(saved["topology"], saved["droplets"], colliders), state
 
 
@@ -197,111 +194,27 @@ def largest_radius(preset: Preset) -> float:
     return worst
 
 
-def constants(preset: Preset, vertices, faces) -> model.Constants:
-    """kg, ke, maxdisp (and per-edge 1/ke) from the preset's [forces], for one droplet's mesh."""
-    f = preset.forces
-    sigma = model.default_sigma(faces) if f.sigma is None else f.sigma
-    if f.mode == "raw":
-        c = model.Constants(kg=f.kg, ke=f.ke, maxdisp=f.maxdisp)
-    else:
-        c = model.normalised(vertices, faces, sigma=sigma, mu=f.mu)
-    if f.per_edge:
-        w = model.per_edge_inv_ke(vertices, faces, c.kg**2, project=f.per_edge_project)
-        scale = model.stable_scale(vertices, faces, w, sigma)
-        c = model.Constants(kg=c.kg * np.sqrt(scale), ke=c.ke, maxdisp=c.maxdisp, edge_inv_ke=w * scale)
-    return c
-
-
-def scene_constants(preset: Preset, scene_: Scene, state: State) -> model.Constants:
-    """The paper's constants for the whole scene: droplet 0's kg, ke and maxdisp (one set for all);
-    per-edge stiffness is solved droplet by droplet and concatenated."""
-    top = scene_.topology
-    per_droplet = [constants(preset, *top.droplet_mesh(d, state.x)) for d in range(top.n_droplets)]
-    first = per_droplet[0]
-    if first.edge_inv_ke is None or top.n_droplets == 1:
-        return first
-    # meshes.edges sorts (low, high) pairs, and droplets are numbered one after another, so the
-    # scene's edge list is the droplets' edge lists concatenated in order.
-    return model.Constants(first.kg, first.ke, first.maxdisp, np.concatenate([c.edge_inv_ke for c in per_droplet]))
-
-
-PAIRS_PER_SECOND = 4e9  # the direct kernel on this project's 2-core machine, measured generously
-
-
-def _warn_long_step(n: int, kind: str) -> None:
-    seconds = n * n / PAIRS_PER_SECOND
-    if kind == "direct" and seconds > 10:
-        print(f"tifluid: warning: one step of the direct all-pairs repulsion at {n} vertices takes about "
-              f"{seconds:.0f} s here; [forces] repulsion = \"auto\" (Barnes-Hut) is far faster", file=sys.stderr)
-
-
-def repulsion(preset: Preset, n: int) -> str:
-    kind = preset.forces.repulsion
-    return ("barnes-hut" if n >= BARNES_HUT_FROM else "direct") if kind == "auto" else kind
-
-
 def integrator(preset: Preset, scene_: Scene, state: State):
-    """(integrator, start state): the preset's model over `scene_`. Physical models may replace the
-    start (the liquid relaxes it to its discrete equilibrium before adding the shape mode)."""
-    r, f, name = preset.run, preset.forces, preset.forces.model
+    """(integrator, start state): the preset's model (tifluid.models.registry) over `scene_`, built by
+    its factory. A model may replace the start (the liquid relaxes it to its discrete equilibrium
+    before adding the shape mode)."""
+    model = registry.get(preset.forces.model)
     for k, spec in enumerate(preset.droplet_specs()):
         if any(spec.spin):
             raise BadInput(f"{preset.source}: [[droplets]] {k} spin: a spinning drop cannot be represented "
                            f"(potential flow carries no vorticity, and the other models have no inertia); "
                            f"expected [0, 0, 0], got {spec.spin}")
-        if any(spec.velocity) and name != "liquid":
-            raise BadInput(f"{preset.source}: [[droplets]] {k} velocity: the {name} model has no inertia; "
-                           f"expected [0, 0, 0] (or [forces] model = \"liquid\"), got {spec.velocity}")
-    if name == "paper":
-        from tifluid.models.paper.relaxation import PaperRelaxation
-
-        c = scene_constants(preset, scene_, state)
-        _warn_long_step(len(state.x), repulsion(preset, len(state.x)))
-        return PaperRelaxation(scene_, state, c, dtype=r.dtype, arch=r.arch, repulsion=repulsion(preset, len(state.x)),
-                               theta=f.theta, threads=r.threads or None), state
-    from tifluid.kernels import runtime
-
-    runtime.init(r.arch, r.threads or None)
-    if name == "surface-tension":
-        from tifluid.models.tension.minimiser import SurfaceTension
-
-        from tifluid.surgery.upkeep import Upkeep
-
-        upkeep = Upkeep.off() if f.upkeep == "off" else Upkeep()  # "remesh": the driver remeshes too
-        return SurfaceTension(scene_, dtype=r.dtype, tolerance=r.tolerance, upkeep=upkeep,
-                              gamma=preset.fluid.surface_tension), state
-    from tifluid.models.liquid.flow import Liquid
-
-    fl, spec = preset.fluid, preset.droplet_specs()[0]
-    liquid = Liquid(scene_, dtype=runtime.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
-                    viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter,
-                    follow=preset.forces.follow)
-    if state.phi is not None:  # a saved state: it is its own start, momentum included
-        liquid.load(state)
-        return liquid, state
-    if spec.kind == "capsule":  # a thread is no rest shape: it starts as built, its perturbation included
-        return liquid, liquid.initial_state(state.x, relax=False)
-    return liquid, liquid.initial_state(state.x, mode=spec.mode, amplitude=spec.amplitude,
-                                        squeeze_mode=fl.squeeze_mode, squeeze_speed=fl.squeeze_speed)
+        if any(spec.velocity) and not model.capabilities.inertia:
+            moving = " or ".join(f'[forces] model = "{m.name}"' for m in registry.models() if m.capabilities.inertia)
+            raise BadInput(f"{preset.source}: [[droplets]] {k} velocity: the {model.name} model has no inertia; "
+                           f"expected [0, 0, 0]" + (f" (or {moving})" if moving else "") + f", got {spec.velocity}")
+    return model.build(preset, scene_, state)
 
 
 def step_limit(preset: Preset, integrator) -> int:
-    """How many steps a run makes: `duration` / dt (liquid), else `steps`, else (steps = "converge")
-    at most max_steps, stopping when the model converges. max_steps caps them all."""
+    """How many steps a run makes: `duration` / dt (a timed model), else `steps`, else (steps =
+    "converge") at most max_steps, stopping when the model converges. max_steps caps them all."""
     r = preset.run
-    if r.duration is not None and hasattr(integrator, "dt"):
+    if r.duration is not None and integrator.dt is not None:
         return min(int(np.ceil(r.duration / integrator.dt - 1e-9)), r.max_steps)
     return r.max_steps if r.steps is None else r.steps
-
-
-def build_simulation(preset: Preset, vertices=None, faces=None):
-    """A tifluid.Simulation of a one-droplet preset (the public facade), from its start mesh."""
-    from tifluid.kernels.solver import Simulation
-
-    if vertices is None:
-        vertices, faces = build_mesh(preset)
-    c = constants(preset, vertices, faces)
-    r = preset.run
-    return Simulation(vertices, faces, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp, box=r.box, dtype=r.dtype,
-                      arch=r.arch, edge_inv_ke=c.edge_inv_ke, repulsion=repulsion(preset, len(vertices)),
-                      theta=preset.forces.theta, threads=r.threads or None)

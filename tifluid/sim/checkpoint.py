@@ -1,5 +1,6 @@
-"""checkpoint.npz (and the viewer's saved start states): the whole State, every field, with the
-Topology it lives on and the droplets' target volumes, plus the run's bookkeeping.
+"""checkpoint.npz (and the viewer's saved start states): the whole State, every field (the
+model's `extra` and `held` numbers too), with the Topology it lives on and the droplets' target
+volumes and velocities, plus the run's bookkeeping and the driver's event state (`driver.*`).
 
 A file read back is untrusted input: every field is checked (shape, type, range, a valid mesh)
 before use, and anything wrong is one BadInput line naming the file and the field.
@@ -23,18 +24,25 @@ MAX_BYTES = 1 << 31
 SCENE_KEYS = ("faces", "vertex_ranges", "face_ranges", "ids", "volumes", "state.x", "state.step", "state.time")
 
 
-def save(path, scene, state, previous=None, frames: int = 0, rows: str = "", events: str = "[]") -> None:
+def save(path, scene, state, previous=None, frames: int = 0, rows: str = "", events: str = "[]",
+         driver: dict | None = None) -> None:
+    """`driver`: the Driver's event state (`Driver.event_state`), saved as driver.<key>."""
     top, buf = scene.topology, io.BytesIO()
-    np.savez(buf, **{f"state.{k}": v for k, v in state.arrays().items()}, faces=top.faces,
+    np.savez(buf, **{f"state.{k}": v for k, v in state.arrays().items()},
+             **{f"driver.{k}": np.asarray(v) for k, v in (driver or {}).items()}, faces=top.faces,
              vertex_ranges=np.asarray(top.vertex_ranges), face_ranges=np.asarray(top.face_ranges),
              ids=np.asarray(top.ids), volumes=np.asarray([d.volume for d in scene.droplets]),
+             velocities=np.asarray([d.velocity for d in scene.droplets], np.float64).reshape(-1, 3),
              previous=state.x if previous is None else previous, frames=np.int64(frames),
              rows=np.frombuffer(rows.encode(), dtype=np.uint8), events=np.frombuffer(events.encode(), dtype=np.uint8))
     fileio.write_bytes(path, buf.getvalue())
 
 
 def read(path, max_step: int | None = None) -> dict:
-    """{"topology", "droplets", "state", "previous", "frames", "rows" (text)}, every field checked."""
+    """{"topology", "droplets", "state", "previous", "frames", "rows" (text), "events", "driver"},
+    every field checked: present, numeric, finite, of its shape (a model's `held` numbers and the
+    driver's are checked for their shapes where they are used, by `State.held_value` and
+    `Driver.restore_events`)."""
     path = Path(path)
 
     def bad(key: str, expected: str):
@@ -64,9 +72,18 @@ def read(path, max_step: int | None = None) -> dict:
         bad("vertex_ranges", "contiguous droplet ranges that cover every vertex and face")
     if not (np.isfinite(volumes).all() and (volumes > 0).all()):
         bad("volumes", "positive droplet volumes")
+    velocities = ck.get("velocities", np.zeros((len(vr), 3)))
+    for key, a in ck.items():
+        if key.startswith(("state.", "driver.", "velocities")) and (a.dtype.kind not in "iufb" or not np.isfinite(a).all()):
+            bad(key, "finite numbers")
+    if velocities.shape != (len(vr), 3):
+        bad("velocities", "one (3,) velocity per droplet")
     for key, shape in (("state.x", (n, 3)), ("state.v", (n, 3)), ("state.phi", (n,)), ("previous", (n, 3))):
         if key in ck and (ck[key].shape != shape or not np.isfinite(ck[key]).all()):
             bad(key, f"{shape} finite values")
+    for key in ck:
+        if key.startswith("state.extra.") and (ck[key].ndim == 0 or len(ck[key]) != n):
+            bad(key, f"a per-vertex array of {n} rows")
     step, frames, t = ck["state.step"], ck["frames"], ck["state.time"]
     top_step = max_step if max_step is not None else np.iinfo(np.int64).max
     if step.shape != () or step.dtype.kind not in "iu" or not 0 <= int(step) <= top_step:
@@ -91,8 +108,10 @@ def read(path, max_step: int | None = None) -> dict:
         if not len(Topology.of(f, len(v)).boundary_edges):
             meshes.validate(v, f, source=f"{path}: faces of droplet {d}")
     state = State.from_arrays({k[len("state."):]: v for k, v in ck.items() if k.startswith("state.")})
-    return {"topology": topology, "droplets": tuple(Droplet(i, float(v)) for i, v in zip(topology.ids, volumes)),
-            "state": state, "previous": ck["previous"], "frames": int(frames), "rows": rows, "events": events}
+    droplets = tuple(Droplet(i, float(v), tuple(float(c) for c in u)) for i, v, u in zip(topology.ids, volumes, velocities))
+    driver = {k[len("driver."):]: a for k, a in ck.items() if k.startswith("driver.")}
+    return {"topology": topology, "droplets": droplets, "state": state, "previous": ck["previous"],
+            "frames": int(frames), "rows": rows, "events": events, "driver": driver}
 
 
 def _contiguous(r, total: int) -> bool:

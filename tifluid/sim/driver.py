@@ -10,13 +10,16 @@ import numpy as np
 from tifluid.sim import build
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
+from tifluid.geometry.faces import min_angle
+from tifluid.surgery import flow_upkeep, upkeep
 from tifluid.core.errors import BadInput, TopologyError
+from tifluid.core.state import State
 from tifluid.core.topology import Topology
+from tifluid.models import registry
 
 
 HOLD_STEPS = 20  # steps without looking for necks after a merge (its bridge widens) or a split (its caps round)
 REMESH_BELOW = 12.0  # degrees: upkeep = "remesh" remeshes a droplet whose smallest angle falls below this
-SEAM_EDGES = 3.0  # liquid: a merge rounds its seam over this many edges (surgery.rounded_seam)
 REFINE_EVERY = 5  # steps between looks at the sizing field (neck_edges)
 LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target (a fresh remesh leaves up to ~1.8)
 SHORT_EDGES = 0.3  # ... or when the short edges (2nd percentile) fall to this fraction of theirs (a fresh one: ~0.45)
@@ -25,12 +28,13 @@ SHORT_EDGES = 0.3  # ... or when the short edges (2nd percentile) fall to this f
 class Driver:
     def __init__(self, preset, scene=None, state=None):
         self.preset = preset
+        self.model = registry.get(preset.forces.model)  # what it can do: self.model.capabilities
         if scene is None:
             scene, state = build.scene(preset)
         self.integrator, state = build.integrator(preset, scene, state)
         self.scene, self.state = scene, state
         self.limit = build.step_limit(preset, self.integrator)  # the run's last step (by time: an estimate)
-        timed = preset.run.duration is not None and hasattr(self.integrator, "dt")
+        timed = preset.run.duration is not None and self.integrator.dt is not None
         self.duration = preset.run.duration if timed else None
         self.previous = state.x.copy()  # positions at the last recorded row (for max_displacement)
         self._parts = None
@@ -46,7 +50,7 @@ class Driver:
 
     def advance(self, n: int = 1) -> None:
         """n steps (fewer if a statics model converges first). Raises Diverged."""
-        if getattr(self.integrator, "multi_step", False):
+        if self.integrator.multi_step:
             self.integrator.step(self.state, n)
             return
         for _ in range(n):
@@ -60,9 +64,9 @@ class Driver:
 
     def topology_changes(self) -> bool:
         """Merge the first touching pair, else split the first thinning neck (physical models)."""
-        f, top, x = self.preset.forces, self.scene.topology, self.state.x
-        merging = f.merge and f.model != "paper" and top.n_droplets > 1
-        splitting = f.split and f.model == "liquid" and self.state.step >= self._split_from
+        f, top, x, can = self.preset.forces, self.scene.topology, self.state.x, self.model.capabilities
+        merging = can.merging and f.merge and top.n_droplets > 1
+        splitting = can.splitting and f.split and self.state.step >= self._split_from
         if not (merging or splitting):
             return self.remeshes()
         from tifluid.surgery import merge_split as surgery  # manifold3d and gpytoolbox: only when a topology change can happen
@@ -75,7 +79,7 @@ class Driver:
         pairs = [p for p in pairs if ids(p) not in self._parted]
         if pairs:
             change = surgery.merge(x, top, self.scene.droplets, *pairs[0], target_edge=edge,
-                                   seam=SEAM_EDGES if f.model == "liquid" else 0.0)
+                                   seam=can.seam_edges)
         elif splitting:
             thin = surgery.necks(x, top, f.split_radius * edge)
             before, self._necks = self._necks, {n.droplet: n.radius for n in thin}
@@ -101,7 +105,8 @@ class Driver:
                 phi = surgery.matched_potential(source, top, phi, *sorted(pairs[0]), edge)
         self.events.append({"step": self.state.step, "time": self.state.time} | event)
         self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x_new, mapping, source, phi))
-        if event["kind"] == "split" and f.model == "liquid":  # the pieces share the momentum as their φ does
+        if event["kind"] == "split" and can.inertia:  # the pieces share the momentum as their φ does
+            self.state.held = {}  # the pieces start afresh: momenta from their φ, the energy check again
             self.integrator.load(self.state)
             moving = tuple(replace(d, velocity=tuple(float(c) for c in u))
                            for d, u in zip(self.scene.droplets, self.integrator.velocities))
@@ -109,55 +114,52 @@ class Driver:
         return True
 
     def _carried(self, x_new, mapping, source=None, phi=None):
-        """The state on a new mesh: a liquid's φ (the state's, or `phi`) and q at each new vertex's
-        closest point on the old surface (`source`, the old positions by default), interpolated, so
-        that a smooth potential stays smooth; anything else from the nearest old vertex (`mapping`)."""
+        """The state on a new mesh: the model's fields (capabilities.fields: a liquid's φ, the state's
+        or `phi`) and its State.extra (q) at each new vertex's closest point on the old surface
+        (`source`, the old positions by default), interpolated, so that a smooth potential stays
+        smooth; anything else, and everything of a model without fields, from the nearest old
+        vertex (`mapping`)."""
         state = self.state.remapped(x_new, mapping)
-        if self.preset.forces.model != "liquid":
+        if not self.model.capabilities.fields:
             return state
-        from tifluid.surgery.flow_upkeep import transferred
-
         source = self.state.x if source is None else source
-        state.phi = transferred(source, self.faces, self.state.phi if phi is None else phi, x_new)
-        state.extra = {k: transferred(source, self.faces, a, x_new) for k, a in self.state.extra.items()}
+        moved = lambda a: None if a is None else flow_upkeep.transferred(source, self.faces, a, x_new)
+        for k in self.model.capabilities.fields:
+            setattr(state, k, moved(phi if k == "phi" and phi is not None else getattr(self.state, k)))
+        state.extra = {k: moved(a) for k, a in self.state.extra.items()}
         return state
 
     def smooth(self, dt: float) -> None:
         """`[forces] smoothing` (liquid): a tangential smoothing step after a step of `dt`, φ carried
         with the vertices; a step shorter than the capillary limit moved them less, and is smoothed less."""
         f = self.preset.forces
-        if f.model != "liquid" or not f.smoothing or f.upkeep == "off":
+        if not self.model.capabilities.smoothing or not f.smoothing or f.upkeep == "off":
             return
-        from tifluid.surgery.flow_upkeep import smoothed
-
         fraction = f.smoothing * min(1.0, dt / self.integrator.dt)
-        self.state.x, self.state.phi = smoothed(self.state.x, self.faces, self.state.phi, fraction)
+        self.state.x, self.state.phi = flow_upkeep.smoothed(self.state.x, self.faces, self.state.phi, fraction)
 
     def remeshes(self) -> bool:
         """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
         remeshed isotropically at its mean edge length (a liquid: at the scene's starting mean edge) (a large deformation, such as a merged pair
         rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
-        if self.preset.forces.upkeep != "remesh" or self.preset.forces.model == "paper":
+        can = self.model.capabilities
+        if self.preset.forces.upkeep != "remesh" or not can.remeshing:
             return False
-        if self.preset.forces.model == "liquid" and self.preset.forces.neck_edges:
+        if can.graded and self.preset.forces.neck_edges:
             return self.refines()
-        from tifluid.kernels import surface
-
         top, x, parts = self.scene.topology, self.state.x, []
         for d in range(top.n_droplets):
             v, f = top.droplet_mesh(d, x)
-            if surface.min_angle(v, f) >= REMESH_BELOW:
+            if min_angle(v, f) >= REMESH_BELOW:
                 parts.append(d)
                 continue
-            from tifluid.surgery import upkeep
-
             loops = Topology.of(f, len(v)).boundary_loops
             if len(loops) > 1:  # a bridge between two walls: upkeep.remesh handles one rim
                 parts.append(d)
                 continue
             # a liquid keeps its starting resolution: remeshing to the current mean, a little longer
             # after each remesh, coarsened a wobbling drop by a third within a dozen remeshes
-            edge = self._edge0 if self.preset.forces.model == "liquid" else float(meshes.edge_lengths(v, f).mean())
+            edge = self._edge0 if can.keeps_resolution else float(meshes.edge_lengths(v, f).mean())
             if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices
                 line = np.linalg.norm(v[loops[0]] - v[np.roll(loops[0], -1)], axis=1).sum()
                 edge = min(edge, line / meshes.MIN_LINE_VERTICES)
@@ -165,9 +167,9 @@ class Driver:
             parts.append((u, g, self.scene.droplets[d], mapping + top.vertex_ranges[d][0]))
         if all(isinstance(p, int) for p in parts):
             return False
-        from tifluid.surgery.merge_split import _assembled  # manifold3d and gpytoolbox load only when needed
+        from tifluid.surgery.merge_split import assembled  # manifold3d and gpytoolbox load only when needed
 
-        x, topology, droplets, mapping = _assembled(x, top, self.scene.droplets, parts)
+        x, topology, droplets, mapping = assembled(x, top, self.scene.droplets, parts)
         self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
                             "vertices": topology.n_vertices})
         self.set_scene(self.scene.with_topology(topology, droplets), self._carried(x, mapping))
@@ -180,20 +182,18 @@ class Driver:
         and q are interpolated onto the new vertices (the liquid's step then follows the shortest edges)."""
         if self.state.step % REFINE_EVERY:
             return False
-        from tifluid.surgery import flow_upkeep
-        from tifluid.kernels import surface
-        from tifluid.core.state import State
-        from tifluid.surgery.merge_split import _assembled
+        from tifluid.surgery.merge_split import assembled
 
         f, top, x = self.preset.forces, self.scene.topology, self.state.x
-        carried = {"phi": self.state.phi, **self.state.extra}
+        kept = [k for k in self.model.capabilities.fields if getattr(self.state, k) is not None]
+        carried = {k: getattr(self.state, k) for k in kept} | self.state.extra
         parts, fields = [], []
         for d, (v0, v1) in enumerate(top.vertex_ranges):
             v, g = top.droplet_mesh(d, x)
             own = {k: np.asarray(a)[v0:v1] for k, a in carried.items()}
             h = flow_upkeep.sizing(v, g, self._edge0, f.neck_edges)
             ratio = flow_upkeep.edge_ratios(v, g, h)
-            if (surface.min_angle(v, g) >= REMESH_BELOW and ratio.max() <= LONG_EDGE
+            if (min_angle(v, g) >= REMESH_BELOW and ratio.max() <= LONG_EDGE
                     and np.percentile(ratio, 2) >= SHORT_EDGES):
                 parts.append(d), fields.append(own)
                 continue
@@ -202,28 +202,61 @@ class Driver:
             fields.append({k: flow_upkeep.transferred(v, g, a, u) for k, a in own.items()})
         if all(isinstance(p, int) for p in parts):
             return False
-        x_new, topology, droplets, _ = _assembled(x, top, self.scene.droplets, parts)
+        x_new, topology, droplets, _ = assembled(x, top, self.scene.droplets, parts)
         new = {k: np.concatenate([fl[k] for fl in fields]) for k in carried}
-        state = State(x_new, None, new.pop("phi"), self.state.step, self.state.time, new)
+        state = State(x_new, step=self.state.step, time=self.state.time, **{k: new.pop(k) for k in kept}, extra=new)
         self.events.append({"step": self.state.step, "time": self.state.time, "kind": "remesh",
                             "vertices": topology.n_vertices})
         self.set_scene(self.scene.with_topology(topology, droplets), state)
         return True
 
     def _reestimate_limit(self) -> None:
-        """A liquid's run, timed, ends at `duration` still: its step count estimated again at the
+        """A timed run (a liquid's) ends at `duration` still: its step count estimated again at the
         new mesh's time step."""
-        p, liquid = self.preset, self.integrator
-        if p.forces.model != "liquid" or p.run.duration is None:
+        p, dt = self.preset, self.integrator.dt
+        if dt is None or p.run.duration is None:
             return
         left = max(p.run.duration - self.state.time, 0.0)
-        self.limit = min(self.state.step + int(np.ceil(left / liquid.dt - 1e-9)), p.run.max_steps)
+        self.limit = min(self.state.step + int(np.ceil(left / dt - 1e-9)), p.run.max_steps)
 
     def load(self, state) -> None:
         """Continue from other positions (a reset, a poke, a checkpoint) on the same topology."""
         self.state = state
-        load = getattr(self.integrator, "load", None)
-        load(state) if load else self.integrator.rebuild(self.scene, state)
+        self.integrator.load(state)
+
+    def event_state(self) -> dict:
+        """What the next merge, split or remesh depends on besides the State, as arrays (a checkpoint
+        keeps them): the hold after the last one, the pairs a split parted, the necks' radii at the
+        last look, the coarsest edge of neck refinement, and the run's last step."""
+        return {"split_from": np.int64(self._split_from),
+                "parted": np.array(sorted(sorted(p) for p in self._parted), np.int64).reshape(-1, 2),
+                "neck_droplets": np.array(list(self._necks), np.int64),
+                "neck_radii": np.array(list(self._necks.values()), np.float64),
+                "edge0": np.float64(self._edge0), "limit": np.int64(self.limit)}
+
+    def restore_events(self, saved: dict) -> None:
+        """Take back what `event_state` gave (a checkpoint's: untrusted, so each field is checked;
+        one without them leaves the fresh driver's)."""
+        if not saved:
+            return
+
+        def field(key: str, shape: tuple, integer: bool = True):
+            a = saved.get(key)
+            if a is None or len(a.shape) != len(shape) or any(s not in (None, t) for s, t in zip(shape, a.shape)) \
+                    or (integer and a.dtype.kind not in "iu") or (a < 0).any():
+                kind = "integers" if integer else "numbers"
+                raise BadInput(f"driver.{key}: expected {kind} >= 0 of shape {shape} (None: any length); "
+                               "the file is damaged (start without it)")
+            return a
+
+        droplets, radii = field("neck_droplets", (None,)), field("neck_radii", (None,), integer=False)
+        edge0 = float(field("edge0", (), integer=False))
+        if len(droplets) != len(radii) or (droplets >= self.scene.topology.n_droplets).any() or edge0 <= 0:
+            raise BadInput("driver.neck_droplets: expected a radius for each of some droplets, and edge0 > 0; "
+                           "the file is damaged (start without it)")
+        self._split_from, self.limit = int(field("split_from", ())), int(field("limit", ()))
+        self._parted = {frozenset(int(i) for i in p) for p in field("parted", (None, 2))}
+        self._necks, self._edge0 = {int(d): float(r) for d, r in zip(droplets, radii)}, edge0
 
     @property
     def finished(self) -> bool:
@@ -236,7 +269,7 @@ class Driver:
 
     @property
     def converged(self) -> bool:
-        return bool(getattr(self.integrator, "converged", False))
+        return bool(self.integrator.converged)
 
     def set_scene(self, scene, state) -> None:
         """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on. A scene the

@@ -22,33 +22,15 @@ from __future__ import annotations
 import numpy as np
 
 from tifluid.geometry import meshes
-from tifluid.kernels import surface
-from tifluid.geometry.metrics import solid_moments
-
-
-def surface_gradient(x, faces, phi) -> np.ndarray:
-    """(N, 3): the area-weighted mean of the incident faces' gradients of the linear φ."""
-    x, faces = np.asarray(x, float), np.asarray(faces, np.int64)
-    a, b, c = (x[faces[:, k]] for k in range(3))
-    n2 = np.cross(b - a, c - a)                                  # 2A n̂
-    area2 = np.linalg.norm(n2, axis=1, keepdims=True)
-    p = phi[faces]
-    edges = p[:, :1] * (c - b) + p[:, 1:2] * (a - c) + p[:, 2:] * (b - a)
-    grad = np.cross(n2 / area2, edges) / area2                   # ∇φ_f = n̂ × Σ φ_k e_k / 2A
-    total, weight = np.zeros_like(x), np.zeros(len(x))
-    for k in range(3):
-        np.add.at(total, faces[:, k], grad * area2)
-        np.add.at(weight, faces[:, k], area2[:, 0])
-    return total / weight[:, None]
+from tifluid.geometry.meshes import solid_moments
+from tifluid.geometry.operators import surface_gradient, umbrella
 
 
 def smoothed(x, faces, phi, fraction: float = 0.1):
     """(x, φ) after one tangential umbrella step of `fraction`, φ moved with the vertices."""
-    from tifluid.surgery.upkeep import _umbrella
-
     x = np.asarray(x, float)
-    step = _umbrella(x, meshes.edges(faces))
-    n = surface.vertex_normals(x, faces)
+    step = umbrella(x, meshes.edges(faces))
+    n = meshes.vertex_normals(x, faces)
     step = fraction * (step - np.einsum("ij,ij->i", step, n)[:, None] * n)
     return x + step, phi + np.einsum("ij,ij->i", surface_gradient(x, faces, phi), step)
 
@@ -57,7 +39,7 @@ def largest_curvature(x, faces) -> np.ndarray:
     """(N,) the largest normal curvature at each vertex, estimated along its edges: the turn of the
     vertex normals over each edge, |n_i − n_j| / |x_i − x_j| (1/R on a sphere, 1/r around a
     cylinder of radius r), its largest over the vertex's edges."""
-    n = surface.vertex_normals(x, faces)
+    n = meshes.vertex_normals(x, faces)
     e = meshes.edges(faces)
     k = np.linalg.norm(n[e[:, 0]] - n[e[:, 1]], axis=1) / np.linalg.norm(x[e[:, 0]] - x[e[:, 1]], axis=1)
     out = np.zeros(len(x))

@@ -31,12 +31,14 @@ from scipy.spatial import cKDTree
 
 from tifluid.geometry import meshes
 from tifluid.core.errors import TopologyError
-from tifluid.geometry.intersect import inward_thickness, self_intersections
-from tifluid.geometry.meshes import vertex_normals
-from tifluid.geometry.metrics import solid_moments
-from tifluid.core.topology import Topology
+from tifluid.geometry.intersect import inward_thickness, nearest_vertices, self_intersections
+from tifluid.geometry.meshes import solid_moments, vertex_normals
+from tifluid.geometry.operators import umbrella
+from tifluid.geometry.vectors import plane_axes
+from tifluid.core.topology import Topology, closedness_problem, half_edges
 
-__all__ = ["contacts", "merge", "necks", "split", "Neck", "self_intersections", "closed_surface_problem"]
+__all__ = ["contacts", "merge", "necks", "split", "Neck", "self_intersections", "closed_surface_problem",
+           "assembled"]
 
 
 # --- meshes <-> manifold3d -------------------------------------------------------------------
@@ -59,17 +61,13 @@ def closed_surface_problem(v, f) -> str | None:
     """What keeps (v, f) from being one closed, consistently wound, outward, genus-0 surface
     (Euler characteristic 2), or None if nothing does."""
     f = np.asarray(f, np.int64)
-    directed = f[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    key = directed[:, 0] * len(v) + directed[:, 1]
-    twin = directed[:, 1] * len(v) + directed[:, 0]
-    if len(np.unique(key)) != len(key):
-        return "an edge is used twice in the same direction (not manifold or not consistently wound)"
-    if not np.isin(twin, key).all():
-        return "an edge has no opposite face (not watertight)"
+    problem = closedness_problem(f)
+    if problem:
+        return problem
+    directed = half_edges(f)
     used = np.unique(f)
-    n_edges = len(key) // 2
-    euler = len(used) - n_edges + len(f)
-    graph = coo_matrix((np.ones(len(key)), (directed[:, 0], directed[:, 1])), shape=(len(v), len(v)))
+    euler = len(used) - len(directed) // 2 + len(f)
+    graph = coo_matrix((np.ones(len(directed)), (directed[:, 0], directed[:, 1])), shape=(len(v), len(v)))
     parts = connected_components(graph, directed=False)[1][used]
     if len(np.unique(parts)) != 1:
         return f"{len(np.unique(parts))} separate pieces"
@@ -143,7 +141,7 @@ def _brought_together(va, fa, vb, fb, wa: float, wb: float, depth: float, tries:
     return va + n * moved * wb / (wa + wb), vb - n * moved * wa / (wa + wb), moved
 
 
-def _assembled(x, topology, droplets, new_parts):
+def assembled(x, topology, droplets, new_parts):
     """The new scene from `new_parts`, one per new droplet in order: either an old droplet index
     (kept as it is) or (vertices, faces, Droplet, mapping into old vertices)."""
     xs, parts, ids, drops, maps = [], [], [], [], []
@@ -158,7 +156,7 @@ def _assembled(x, topology, droplets, new_parts):
 
 
 def _closest(old_points, old_index, new_points) -> np.ndarray:
-    return np.asarray(old_index)[cKDTree(old_points).query(new_points)[1]]
+    return np.asarray(old_index)[nearest_vertices(old_points, new_points)]
 
 
 def rounded_seam(v, f, va, vb, band: float, iterations: int = 10) -> np.ndarray:
@@ -174,10 +172,8 @@ def _relaxed(v, f, moving, iterations: int) -> np.ndarray:
     """v with the `moving` vertices relaxed by `iterations` umbrella steps of one half."""
     v = np.array(v, np.float64)
     e = meshes.edges(f)
-    adj = coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (len(v),) * 2).tocsr()
-    inv_degree = 1 / np.asarray(adj.sum(1)).ravel()
     for _ in range(iterations):
-        v[moving] += 0.5 * ((adj @ v) * inv_degree[:, None] - v)[moving]
+        v[moving] += 0.5 * umbrella(v, e)[moving]
     return v
 
 
@@ -230,7 +226,7 @@ def merge(x, topology: Topology, droplets, a: int, b: int, target_edge: float,
     (a0, a1), (b0, b1) = topology.vertex_ranges[a], topology.vertex_ranges[b]
     mapping = _closest(np.vstack([va, vb]), np.r_[a0:a1, b0:b1], vn)
     parts = [(vn, fn, merged, mapping) if d == a else d for d in range(topology.n_droplets) if d != b]
-    x_new, top, drops, maps = _assembled(x, topology, droplets, parts)
+    x_new, top, drops, maps = assembled(x, topology, droplets, parts)
     event = {"kind": "merge", "ids": [da.id, db.id], "id": merged.id,
              "volumes": [da.volume, db.volume], "volume": total,
              "mesh_volumes": [meshes.signed_volume(va, fa), meshes.signed_volume(vb, fb)],
@@ -306,11 +302,9 @@ def _section_area(solid: manifold3d.Manifold, point, normal, size: float) -> flo
 
 
 def _frame(normal) -> np.ndarray:
-    """Rows e1, e2, n: a right-handed orthonormal frame with n last."""
+    """Rows e1, e2, n: a right-handed orthonormal frame with n last (n the unit `normal`)."""
     n = np.asarray(normal, float) / np.linalg.norm(normal)
-    e1 = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
-    e1 /= np.linalg.norm(e1)
-    return np.stack([e1, np.cross(n, e1), n])
+    return np.stack([*plane_axes(n), n])
 
 
 def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, iterations: int = 10):
@@ -369,7 +363,7 @@ def split(x, topology: Topology, droplets, neck: Neck, target_edge: float, itera
         piece = replace(drop, id=drop.id if k == 0 else fresh, volume=drop.volume * vol / mesh_total)
         new.append((pv, pf, piece, _closest(v[own], np.arange(v0, v1)[own], pv)))
     parts = [new[0] if k == d else k for k in range(topology.n_droplets)] + new[1:]
-    x_new, top, drops, maps = _assembled(x, topology, droplets, parts)
+    x_new, top, drops, maps = assembled(x, topology, droplets, parts)
     event = {"kind": "split", "id": drop.id, "ids": [p[2].id for p in new], "volume": drop.volume,
              "volumes": [p[2].volume for p in new], "mesh_volume": meshes.signed_volume(v, f),
              "mesh_volumes": [float(p[2]) for p in remeshed_pieces], "neck_radius": neck.radius,

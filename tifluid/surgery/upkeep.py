@@ -18,8 +18,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tifluid.core.topology import boundary_loops
 from tifluid.geometry import meshes
-from tifluid.kernels import surface
+from tifluid.geometry.faces import face_normals_unnormalised
+from tifluid.geometry.intersect import nearest_vertices
+from tifluid.geometry.operators import umbrella
 
 
 @dataclass(frozen=True)
@@ -33,23 +36,13 @@ class Upkeep:
         return cls(smooth_below=0.0)
 
 
-def _umbrella(x, e):
-    """Mean of each vertex's neighbours minus the vertex (N, 3), over the unique edges `e`."""
-    n = len(x)
-    total = np.zeros((n, 3))
-    count = np.bincount(e.ravel(), minlength=n).astype(np.float64)
-    for a, b in ((0, 1), (1, 0)):
-        np.add.at(total, e[:, a], x[e[:, b]])
-    return total / np.maximum(count, 1)[:, None] - x
-
-
 def tangential_smoothing(x, faces, fraction: float = 0.5, iterations: int = 1, fixed=None):
     """x (N, 3) after `iterations` tangential umbrella steps of `fraction`; `fixed` vertices
     (e.g. a contact line) stay where they are."""
     x, e = np.array(x, np.float64), meshes.edges(faces)
     for _ in range(iterations):
-        step = _umbrella(x, e)
-        n = surface.vertex_normals(x, faces)
+        step = umbrella(x, e)
+        n = meshes.vertex_normals(x, faces)
         step -= np.einsum("ij,ij->i", step, n)[:, None] * n
         if fixed is not None:
             step[fixed] = 0
@@ -57,38 +50,22 @@ def tangential_smoothing(x, faces, fraction: float = 0.5, iterations: int = 1, f
     return x
 
 
-def _boundary_loop(faces):
-    """The rim of an open disk mesh as one ordered vertex loop (empty if closed)."""
-    directed = np.asarray(faces)[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    key = np.sort(directed, axis=1)
-    _, inverse, counts = np.unique(key, axis=0, return_inverse=True, return_counts=True)
-    rim = directed[counts[inverse.ravel()] == 1]
-    if len(rim) == 0:
-        return np.zeros(0, np.int64)
-    nxt = dict(rim.tolist())
-    loop = [int(rim[0, 0])]
-    while nxt[loop[-1]] != loop[0]:
-        loop.append(nxt[loop[-1]])
-    if len(loop) != len(rim):
-        raise ValueError("remesh: the open mesh has more than one boundary loop")
-    return np.array(loop)
-
-
 def remesh(x, faces, edge_length: float, iterations: int = 10):
     """(x_new, faces_new, mapping): `remesh_botsch` to `edge_length`; `mapping[j]` is the old
     vertex closest to new vertex j. An open mesh's single rim stays a line on its plane and
     is refined with the rest."""
     import gpytoolbox
-    from scipy.spatial import cKDTree
 
     x = np.asarray(x, np.float64)
     faces = np.asarray(faces, np.int64)
-    loop = _boundary_loop(faces)
-    if len(loop) == 0:
+    loops = boundary_loops(faces)
+    if len(loops) > 1:
+        raise ValueError("remesh: the open mesh has more than one boundary loop")
+    if not loops:
         v, f = gpytoolbox.remesh_botsch(x, faces.astype(np.int32), iterations, float(edge_length), True)
     else:
         # rim edges run (loop[k], loop[k+1]) in the free surface's faces; the cap runs them backwards
-        centre = len(x)
+        (loop,), centre = loops, len(x)
         cap = np.stack([np.roll(loop, -1), loop, np.full(len(loop), centre)], axis=1)
         closed_v = np.vstack([x, x[loop].mean(axis=0)])
         closed_f = np.vstack([faces, cap]).astype(np.int32)
@@ -100,7 +77,7 @@ def remesh(x, faces, edge_length: float, iterations: int = 10):
         renumber = np.full(len(v), -1, np.int64)
         renumber[used] = np.arange(len(used))
         v, f = v[used], renumber[f]
-    mapping = cKDTree(x).query(v)[1]
+    mapping = nearest_vertices(x, v)
     return np.ascontiguousarray(v, np.float64), np.ascontiguousarray(f, np.int32), mapping.astype(np.int64)
 
 
@@ -112,7 +89,7 @@ def _drop_cap(v, f, rim_points):
     scale = np.linalg.norm(rim_points - centre, axis=1).max()
     tri = v[f]
     on_plane = (np.abs((tri - centre) @ normal) < 1e-6 * scale).all(axis=1)
-    face_normal = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    face_normal = face_normals_unnormalised(v, f)
     cap_side = np.sign(face_normal @ normal)
     # the cap is the on-plane part whose orientation is the majority of on-plane faces
     side = np.sign(cap_side[on_plane].sum()) or 1.0

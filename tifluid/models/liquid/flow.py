@@ -11,7 +11,7 @@ the surface velocity is u = ∇_s φ + q n. One step (symplectic Euler, one BEM 
     φ ← φ + dt (½|u|² − γκ(x)/ρ − p_visc/ρ)            (Bernoulli along the moving vertices; see `follow`)
     φ ← φ + δU·x, bringing each droplet's momentum back to its own (`with_momentum`)
 
-κ_i = ∇A_i·∇V_i/|∇V_i|² (`surface.curvature`): far more even than the cotangent curvature, which
+κ_i = ∇A_i·∇V_i/|∇V_i|² (`geometry.operators.curvature`): far more even than the cotangent curvature, which
 drives fake flows. A uniform part of the pressure moves nothing, so each droplet's area-weighted
 mean of the φ rate is removed (a gauge; φ stays bounded). SI units throughout: γ in N/m, ρ in
 kg/m³, ν in m²/s, lengths in m, t in s.
@@ -42,10 +42,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from tifluid.core.topology import vertex_adjacency
+from tifluid.geometry import operators
+from tifluid.geometry.faces import face_determinants, face_normals_unnormalised
+from tifluid.geometry.meshes import equal_volume_radius
 from tifluid.kernels import surface
 from tifluid.kernels.runtime import ti
 from tifluid.kernels.bem import DtN, check_size
-from tifluid.core.errors import BadInput
+from tifluid.core.errors import BadInput, Diverged
+from tifluid.models import Integrator
 from tifluid.core.state import State
 
 PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O(h²) and costs energy drift)
@@ -66,7 +71,8 @@ def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.type
                       vertex_faces: ti.types.ndarray(), project: ti.f64, u: ti.types.ndarray()):
     """u_i = P_t ∇_s φ + q_i n_i: the tangential part of the area-weighted mean of the incident faces' gradients of the linear
     φ (∇φ_f = Σ_k φ_k n̂_f × e_k / 2A_f, e_k the edge opposite corner k), n_i the area-weighted normal.
-    A gather over the vertex's faces in a fixed order."""
+    A gather over the vertex's faces in a fixed order. The ∇_s φ part is
+    geometry.operators.surface_gradient's formula, kept here as a kernel for speed (every step)."""
     for i in range(x.shape[0]):
         grad = _row3(x, i) * 0.0
         normal = grad
@@ -99,7 +105,7 @@ def legendre(l: int, t):
 def centroid(x, faces) -> np.ndarray:
     """The volume centroid of one closed mesh."""
     a, b, c = (np.asarray(x, np.float64)[faces[:, k]] for k in range(3))
-    v = np.einsum("ij,ij->i", a, np.cross(b, c)) / 6
+    v = face_determinants(x, faces) / 6
     return (v[:, None] * (a + b + c)).sum(0) / (4 * v.sum())
 
 
@@ -114,11 +120,11 @@ def mode_amplitudes(x, faces, ls=(2, 3), axis=(0.0, 0.0, 1.0)) -> dict:
     x = np.asarray(x, np.float64) - centroid(x, faces)
     axis = np.asarray(axis, np.float64) / np.linalg.norm(axis)
     a, b, c = (x[faces[:, k]] for k in range(3))
-    cross = np.cross(b - a, c - a)                       # 2A n̂
+    cross = face_normals_unnormalised(x, faces)          # 2A n̂
     height = np.einsum("ij,ij->i", a, cross) / np.linalg.norm(cross, axis=1)   # x·n̂ on the face
     area = np.linalg.norm(cross, axis=1) / 2
     volume = (height * area).sum() / 3
-    radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    radius = equal_volume_radius(volume)
     out = {}
     for l in ls:
         integral = np.zeros(len(faces))
@@ -144,17 +150,17 @@ def equilibrium(x, topology, volumes, tol: float = 1e-12, max_iter: int = 200, t
     droplet = topology.droplet
     n_d = topology.n_droplets
     per = lambda a: np.bincount(droplet, a, minlength=n_d)
-    radius = (3 * np.abs(np.asarray(volumes, np.float64)) / (4 * np.pi)) ** (1 / 3)
+    radius = equal_volume_radius(np.abs(np.asarray(volumes, np.float64)))
     step = tau * radius[droplet] ** 2
     for _ in range(max_iter):
-        mass = surface.lumped_mass(x, topology.faces)
+        mass = operators.lumped_mass(x, topology.faces)
         ga, gv = surface.gradients(x, topology)
-        kappa = surface.curvature(ga, gv)
+        kappa = operators.curvature(ga, gv)
         mean = per(mass * kappa) / per(mass)
         dk = kappa - mean[droplet]
         if np.all(np.abs(dk) <= tol * np.abs(mean[droplet])):
             break
-        P = sp.diags(mass) + sp.diags(step) @ surface.cotangent_laplacian(x, topology.faces)
+        P = sp.diags(mass) + sp.diags(step) @ operators.cotangent_laplacian(x, topology.faces)
         delta = step * spla.spsolve(P.tocsc(), mass * dk)
         x = x - delta[:, None] * gv / np.linalg.norm(gv, axis=1, keepdims=True)
         x = _project_volume(x, topology, volumes)
@@ -175,7 +181,7 @@ def _project_volume(x, topology, volumes) -> np.ndarray:
     return x
 
 
-class Liquid:
+class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by rebuild), no constants
     """The `liquid` integrator (see the module docstring and tifluid.models for the contract).
 
     surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
@@ -216,6 +222,13 @@ class Liquid:
 
     # ------------------------------------------------------------------ scene and time step
     def rebuild(self, scene, state) -> None:
+        """A new topology (or the first): a new DtN, warm started from the state's q where it has
+        one; energy0 is kept (a merge turns surface energy into motion), the momenta are the scene's."""
+        self._fresh(scene, state)
+        if state is not None:
+            self._hold(state)
+
+    def _fresh(self, scene, state) -> None:
         check_size(scene.topology.n_vertices)
         self.scene, self.topology = scene, scene.topology
         self.dtn = DtN(self.topology, self.dtype, rtol=self.rtol)
@@ -227,26 +240,47 @@ class Liquid:
         self.volumes = np.array([d.volume for d in scene.droplets], np.float64)
         self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
         self.dt = self._given_dt or self.capillary_dt() * self.cfl
-        self._cache = None
+        self._solved = None  # (x, φ, q) of the last DtN solve, which the next call may reuse
         self._droplet = self.topology.droplet
-        e = self.topology.edges
-        n = self.topology.n_vertices
-        adj = sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
+        adj = vertex_adjacency(self.topology.n_vertices, self.topology.edges)
         self._neighbour_mean = sp.diags(1 / np.asarray(adj.sum(1)).ravel()) @ adj
 
     def load(self, state) -> None:
-        """Go on from another state on this topology (a poke, a reset, a checkpoint, a split's
-        pieces): each droplet's momentum is then the one its φ carries."""
-        self.rebuild(self.scene, state)
-        self.velocities = self.translation(state.x, state.phi)
-        self.energy0 = None  # a poke gives energy: the check starts again
+        """Go on from a state on this topology with the numbers it holds (a checkpoint's: energy0,
+        the momenta, the DtN's warm start, clusters, lagged LUs and last solve). A state without
+        them (a poke, a reset, a split's pieces) starts afresh: each droplet's momentum is the one
+        its φ carries, and the energy check starts again (a poke gives energy)."""
+        self._fresh(self.scene, state)
+        n, held = self.topology.n_vertices, state.held_value
+        velocities = held("velocities", (self.topology.n_droplets, 3))
+        self.velocities = self.translation(state.x, state.phi) if velocities is None else velocities
+        self.energy0, self.dtn.q = held("energy0"), held("dtn.q", (n,), self.dtn.q)
+        self.dtn.iterations = int(held("dtn.iterations", default=0))
+        self.dtn.restore([(held(f"dtn.order_x.{d}", (v1 - v0, 3)), held(f"dtn.lu_x.{d}", (v1 - v0, 3)))
+                          for d, (v0, v1) in enumerate(self.topology.vertex_ranges)])
+        x, phi = held("solved_x", (n, 3)), held("solved_phi", (n,))
+        self._solved = None if x is None or phi is None else (x, phi, self.dtn.q.copy())
+        self._hold(state)
+
+    def _hold(self, state) -> None:
+        """Every number the next step depends on, into state.held (see tifluid.core.state): the
+        DtN's lagged state as the positions that rebuild it (`DtN.lagged`)."""
+        held = {"velocities": np.asarray(self.velocities, np.float64), "dtn.q": self.dtn.q,
+                "dtn.iterations": np.int64(self.dtn.iterations)}
+        if self.energy0 is not None:
+            held["energy0"] = np.float64(self.energy0)
+        for d, lagged in enumerate(self.dtn.lagged()):
+            held |= {f"dtn.{k}.{d}": np.asarray(a, np.float64) for k, a in zip(("order_x", "lu_x"), lagged) if a is not None}
+        if self._solved is not None:
+            held["solved_x"], held["solved_phi"] = self._solved[:2]
+        state.held = held
 
     def capillary_dt(self) -> float:
         """√(ρΔx³/(2πγ)) with Δx the mean icosphere edge for each droplet's vertex count and volume
         (the smallest over droplets)."""
         out = np.inf
         for (v0, v1), vol in zip(self.topology.vertex_ranges, self.volumes):
-            radius = (3 * abs(vol) / (4 * np.pi)) ** (1 / 3)
+            radius = equal_volume_radius(abs(vol))
             dx = radius * np.sqrt(8 * np.pi / (np.sqrt(3) * (v1 - v0)))
             out = min(out, np.sqrt(self.rho * dx**3 / (2 * np.pi * self.gamma)))
         return float(out)
@@ -254,10 +288,10 @@ class Liquid:
     # ------------------------------------------------------------------ pieces of a step
     def _solve(self, x, phi) -> np.ndarray:
         """q = DtN_x(φ), reused when the same (x, φ) was solved last (metrics, then the step)."""
-        key = (hash(x.tobytes()), hash(phi.tobytes()))
-        if self._cache is None or self._cache[0] != key:
-            self._cache = (key, self.dtn(x, phi))
-        return self._cache[1]
+        last = self._solved
+        if last is None or last[0].tobytes() != x.tobytes() or last[1].tobytes() != phi.tobytes():
+            self._solved = (np.array(x, np.float64), np.array(phi, np.float64), self.dtn(x, phi))
+        return self._solved[2]
 
     def flow(self, x, phi):
         """(q, u) at the vertices, each droplet's translation exact: φ = U·x + φ' with U its
@@ -286,12 +320,12 @@ class Liquid:
     def pressure(self, x, phi, q, gradients=None) -> np.ndarray:
         """γκ + p_visc at the vertices (Pa); `gradients`: x's (∇A, ∇V) when already known."""
         ga, gv = surface.gradients(x, self.topology) if gradients is None else gradients
-        kappa = surface.curvature(ga, gv)
+        kappa = operators.curvature(ga, gv)
         p = self.gamma * kappa
         if self.nu > 0:
-            mass = surface.lumped_mass(x, self._faces)
+            mass = operators.lumped_mass(x, self._faces)
             phi_r, q_r = self._without_translation(x, phi, q, mass, gv)
-            minus_laplacian = (surface.cotangent_laplacian(x, self._faces) @ phi_r) / mass
+            minus_laplacian = (operators.cotangent_laplacian(x, self._faces) @ phi_r) / mass
             h = kappa / 2
             p = p + 2 * self.rho * self.nu * (2 * minus_laplacian - 3 * h * q_r - h * h * phi_r)
         return p
@@ -345,7 +379,7 @@ class Liquid:
         gradients = surface.gradients(x_new, self.topology)  # for the pressure and the momentum
         # Bernoulli along the vertices' own path: dφ/dt = ∂φ/∂t + w·u = w·u − ½|u|² − p/ρ
         rate = np.einsum("ij,ij->i", w - 0.5 * u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
-        mass = surface.lumped_mass(x_new, self._faces)
+        mass = operators.lumped_mass(x_new, self._faces)
         rate -= (self._per_droplet(mass * rate) / self._per_droplet(mass))[self._droplet]
         phi_new = phi + dt * rate
         if self.filter > 0:  # `filter` per step at the capillary limit: a shorter step filters less
@@ -353,13 +387,13 @@ class Liquid:
             phi_new = (1 - f) * phi_new + f * (self._neighbour_mean @ phi_new)
         phi_new = self.with_momentum(x_new, phi_new, gradients[1])
         if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
-            from tifluid.core.errors import Diverged
             raise Diverged("liquid: non-finite positions or potential", state.step)
         self._check_energy(x, phi, q, mass, state.step)
         state.x, state.phi = x_new, phi_new
         state.extra["q"] = self.q_rest  # DtN(φ'), the non-translating part: the warm start a rebuild takes
         state.step += 1
         state.time += dt
+        self._hold(state)
 
     def kinetic_energy(self, phi, q, mass) -> float:
         """½ρ∮(φ − φ̄)q dA over every droplet, φ̄ its area-weighted mean: a constant in φ moves nothing,
@@ -395,7 +429,6 @@ class Liquid:
         if self.energy0 is None:
             self.energy0 = energy
         elif energy > self.energy0 * (1 + ENERGY_GROWTH):
-            from tifluid.core.errors import Diverged
             raise Diverged(f"liquid: the total energy grew {energy / self.energy0:.2f}x (unstable: the time step is "
                            "too long for this mesh, or a merged or split mesh is too coarse)", step + 1)
 
@@ -419,7 +452,7 @@ class Liquid:
                 x[v0:v1] = c + rel * (1 + amplitude * legendre(int(mode), rel @ axis / r))[:, None]
                 rel = x[v0:v1] - c
                 r = np.linalg.norm(rel, axis=1)
-            radius = (3 * drop.volume / (4 * np.pi)) ** (1 / 3)
+            radius = equal_volume_radius(drop.volume)
             phi[v0:v1] = rel @ np.asarray(drop.velocity, np.float64)
             if squeeze_mode and squeeze_speed:
                 l = int(squeeze_mode)
@@ -429,7 +462,7 @@ class Liquid:
     def metrics(self, state: State) -> dict:
         x, phi = state.x, state.phi
         q = self.flow(x, phi)[0]
-        mass = surface.lumped_mass(x, self._faces)
+        mass = operators.lumped_mass(x, self._faces)
         area, vol = surface.areas_volumes(x, self.topology)
         kinetic = self.kinetic_energy(phi, q, mass)
         surface_energy = self.gamma * float(area.sum())
@@ -440,16 +473,17 @@ class Liquid:
         f0, f1 = self.topology.face_ranges[0]
         v0, v1 = self.topology.vertex_ranges[0]
         modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0)
-        return dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
-                    energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
-                    com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
-                    com_velocity_z=com_velocity[2], **{f"centre_{a}": [c[k] for c in centres] for k, a in enumerate("xyz")},
-                    mode_l2=modes[2], mode_l3=modes[3],
-                    gmres_iterations=self.dtn.iterations)
+        out = dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
+                   energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
+                   com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
+                   com_velocity_z=com_velocity[2], **{f"centre_{a}": [c[k] for c in centres] for k, a in enumerate("xyz")},
+                   mode_l2=modes[2], mode_l3=modes[3], gmres_iterations=self.dtn.iterations)
+        self._hold(state)  # the solve above changed the DtN's numbers
+        return out
 
     def close(self) -> None:
         self.dtn = None
-        self._cache = None
+        self._solved = None
 
 
 def rayleigh_period(l: int, surface_tension: float, density: float, radius: float) -> float:

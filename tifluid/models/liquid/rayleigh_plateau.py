@@ -11,11 +11,17 @@ Units: lengths in R, times in √(ρR³/γ) (γ = ρ = R = 1 in the runs here).
 """
 from __future__ import annotations
 
+import time
+
 import numpy as np
 from scipy.optimize import curve_fit
 from scipy.special import iv
 
+from tifluid.core.errors import Diverged
+from tifluid.core.scene import Droplet, Scene
+from tifluid.core.topology import Topology
 from tifluid.geometry import meshes
+from tifluid.surgery.flow_upkeep import smoothed
 
 FASTEST = 0.697  # kR of the inviscid fastest mode
 
@@ -59,8 +65,6 @@ def capsule_liquid(kR: float, around: int = 16, wavelengths: float = 4.0, amplit
     """(Liquid, State): a capsule of radius 1, `wavelengths` λ long, perturbed by ε cos kz, at rest,
     γ = ρ = 1 (SI numbers, so times are in √(ρR³/γ))."""
     from tifluid.kernels import runtime
-    from tifluid.core.scene import Droplet, Scene
-    from tifluid.core.topology import Topology
 
     runtime.init()
     from tifluid.models.liquid.flow import Liquid
@@ -77,11 +81,6 @@ def amplitude_history(kR: float, t_end: float, around: int = 16, wavelengths: fl
     (or to the step before a breakdown, a Diverged: t[-1] says how far it got),
     with `smoothing` (flow_upkeep.smoothed) after each step: vertices that only follow the flow
     wreck the retracting end bulbs (t ≈ 3.3 at 16 around) and the run blows up."""
-    import time
-
-    from tifluid.core.errors import Diverged
-    from tifluid.surgery.flow_upkeep import smoothed
-
     model, state = capsule_liquid(kR, around, wavelengths, amplitude, **liquid)
     faces = model.topology.faces
     t, b = [0.0], [profile_amplitude(state.x, kR, fit_wavelengths)[1]]

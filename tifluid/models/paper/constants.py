@@ -13,6 +13,7 @@ stiffness per step (stable below ~0.14 on icospheres, ~0.075 on the UV 16×16 sp
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse import coo_matrix
 
 from tifluid.geometry import meshes
 
@@ -74,8 +75,7 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
     With `project`, the mesh is first pushed radially onto a sphere of its own volume, so
     the droplet keeps fluid behaviour: it relaxes toward that sphere, not back to its start.
     """
-    from scipy.optimize import lsq_linear, nnls
-    from scipy.sparse import coo_matrix
+    from scipy.optimize import lsq_linear, nnls  # a fifth of a second; `tifluid presets` loads this module
 
     p = onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
     edge_list = meshes.edges(faces)
@@ -94,13 +94,11 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
 def onto_sphere_of_volume(vertices, faces) -> np.ndarray:
     """The mesh on the sphere of its own volume: centred, made isotropic by its solid second
     moments (a stretched icosphere becomes the icosphere again), then pushed out radially."""
-    from tifluid.geometry.metrics import solid_moments
-
-    volume, centroid, moments = solid_moments(vertices, faces)
+    volume, centroid, moments = meshes.solid_moments(vertices, faces)
     evals, evecs = np.linalg.eigh(moments)
     whiten = evecs @ np.diag(evals ** -0.5) @ evecs.T
     p = (np.asarray(vertices, np.float64) - centroid) @ whiten
-    radius = (3 * volume / (4 * np.pi)) ** (1 / 3)
+    radius = meshes.equal_volume_radius(volume)
     return p / np.linalg.norm(p, axis=1, keepdims=True) * radius
 
 

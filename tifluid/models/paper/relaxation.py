@@ -6,10 +6,14 @@ the scene's BoxClamp collider. Constants (kg, ke, maxdisp) are the scene's, one 
 """
 from __future__ import annotations
 
+import numpy as np
+
+from tifluid.core.errors import BadInput
 from tifluid.kernels.solver import Simulation
+from tifluid.models import Integrator
 
 
-class PaperRelaxation:
+class PaperRelaxation(Integrator):
     converged = False  # a relaxation runs its steps; it has no convergence test
     multi_step = True  # step(state, n) makes n steps and reads the positions back once
 
@@ -28,6 +32,14 @@ class PaperRelaxation:
             self.sim.step(n)
         finally:  # a divergence leaves the half-applied step in the state, as the Simulation has it
             state.x, state.step = self.sim.vertices, self.sim.step_count
+
+    def rebuild(self, scene, state) -> None:
+        """The paper's model keeps its start mesh (its constants are that mesh's): the same faces go
+        on from `state`; others are refused."""
+        if not np.array_equal(scene.topology.faces, self.sim.faces):
+            raise BadInput(f"the paper's model keeps its start mesh of {len(self.sim.faces)} faces; expected it, "
+                           f"got {len(scene.topology.faces)} faces")
+        self.load(state)
 
     def load(self, state) -> None:
         """Take positions from the state (a reset, a poke, a resumed checkpoint)."""

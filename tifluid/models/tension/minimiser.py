@@ -6,7 +6,7 @@ The minimiser is a Levenberg–Marquardt-damped Newton method on the Lagrangian
     (H + μ·P) dx − Σ_d δλ_d ∇V_d = −(∇A − λ∇V),   ∇V_dᵀ dx = V_d⁰ − V_d
     P = M/R² + L  (M lumped mass, L cotangent Laplacian, R the droplet's volume radius; ⊗ I₃)
 
-H is the exact Hessian of A − λV (tifluid.kernels.surface.lagrangian_hessian). μ large gives the
+H is the exact Hessian of A − λV (tifluid.geometry.operators.lagrangian_hessian). μ large gives the
 H¹-preconditioned projected gradient step that the prototypes found robust; μ → 0 gives
 Newton's quadratic convergence. One LDLᵀ of H + μP (Eigen, via Taichi) solves for both the gradient
 and every droplet's ∇V column, so the constraint is met in the same metric as the step, and
@@ -31,12 +31,15 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spl
 
-from tifluid.geometry import contact
+from tifluid.geometry import contact, operators
+from tifluid.geometry.faces import min_angle
+from tifluid.geometry.meshes import equal_volume_radius, vertex_normals
 from tifluid.kernels import surface
 from tifluid.surgery import upkeep as upkeep_
 from tifluid.models.tension import wetting as wetting_
 from tifluid.kernels.sparse import SymmetricSolver
 from tifluid.core.errors import BadInput
+from tifluid.models import Integrator
 
 DTYPES = {"f32": np.float32, "f64": np.float64}
 # One sparse factorisation (Eigen LDLT, which no signal can stop) takes about 1 s at 10242
@@ -46,7 +49,7 @@ MU_START, MU_MIN, MU_MAX = 1.0, 1e-8, 1e10
 MU_NORMAL = 1e-3  # on a wall, below this shift the steps move vertices along their normals only
 
 
-class SurfaceTension:
+class SurfaceTension(Integrator):  # the interface of tifluid.models: untimed, no constants
     def __init__(self, scene, dtype: str = "f64", tolerance: float = 1e-8, upkeep=None,
                  gamma: float = 1.0, max_retries: int = 30):
         if dtype not in DTYPES:
@@ -63,6 +66,39 @@ class SurfaceTension:
     # ------------------------------------------------------------------ contract
 
     def rebuild(self, scene, state) -> None:
+        """A new topology (or the first): every number starts afresh; the state, where given, holds them."""
+        self._fresh(scene)
+        if state is not None:
+            self.wetting = wetting_.Wetting(scene, self._cast(state.x))
+            self._hold(state)
+
+    def load(self, state) -> None:
+        """Go on from `state` on this topology with the numbers it holds (a checkpoint's: the shift,
+        the multipliers, the convergence count, the walls' volume origins); a state without them
+        (a reset, a poke) starts afresh, as after `rebuild`."""
+        self._fresh(self.scene)
+        n = self.topology.n_droplets
+        self.mu = state.held_value("mu", default=MU_START)
+        self.lam = state.held_value("lam", (n,))
+        self.quiet_steps = int(state.held_value("quiet_steps", default=0))
+        self.last_change = state.held_value("last_change", default=np.inf)
+        self.converged = bool(state.held_value("converged", default=0.0))
+        self.wetting = wetting_.Wetting(self.scene, self._cast(state.x), state.held_value("origins", (n, 3)))
+        self._hold(state)
+
+    def _hold(self, state) -> None:
+        """Every number the next step depends on, into state.held (see tifluid.core.state)."""
+        held = {"mu": np.float64(self.mu), "quiet_steps": np.int64(self.quiet_steps),
+                "converged": np.int64(self.converged)}
+        if self.lam is not None:
+            held["lam"] = np.asarray(self.lam, np.float64)
+        if np.isfinite(self.last_change):
+            held["last_change"] = np.float64(self.last_change)
+        if self.wetting is not None:
+            held["origins"] = np.asarray(self.wetting.origins, np.float64)
+        state.held = held
+
+    def _fresh(self, scene) -> None:
         top = scene.topology
         if top.n_vertices > MAX_VERTICES:
             raise BadInput(f"[mesh]: the surface-tension model takes at most {MAX_VERTICES} vertices (each step's "
@@ -72,7 +108,7 @@ class SurfaceTension:
         self.target = np.array([d.volume for d in scene.droplets], np.float64)
         if len(self.target) != top.n_droplets or (self.target <= 0).any():
             raise BadInput("scene: expected one droplet of positive volume per mesh component")
-        self.radius = (3 * self.target / (4 * np.pi)) ** (1 / 3)
+        self.radius = equal_volume_radius(self.target)
         self.vertex_radius = self.radius[top.droplet]
         self.face_droplet = top.face_droplet
         self.mu = MU_START
@@ -92,7 +128,7 @@ class SurfaceTension:
         if self.lam is None:
             self.lam = self._least_squares_lambda(ga, gv)
         energy = energies.sum()
-        H = surface.lagrangian_hessian(x, self.faces, self.lam[self.face_droplet], wet.face_origins)
+        H = operators.lagrangian_hessian(x, self.faces, self.lam[self.face_droplet], wet.face_origins)
         if wet.contacts:
             H = H + wet.hessian(self.lam)
         P = self._metric(x)
@@ -120,6 +156,7 @@ class SurfaceTension:
         small = abs(self.last_change) < self.area_tolerance and self.mu < 1e-3
         self.quiet_steps = self.quiet_steps + 1 if small else 0  # three in a row: not a stall
         self.converged = self.quiet_steps >= 3 or self._residual(state.x) < self.tolerance
+        self._hold(state)
 
     def metrics(self, state) -> dict:
         """Per droplet where a list, the scene's where a number. `area_excess` is the energy over
@@ -136,7 +173,7 @@ class SurfaceTension:
             "area": area.tolist(),
             "area_excess": (energies / contact.ideal_energies(wet, volume) - 1).tolist(),
             "volume_drift": (volume / self.target - 1).tolist(),
-            "min_angle": surface.min_angle(state.x, self.faces),
+            "min_angle": min_angle(state.x, self.faces),
             "residual": float(self._residual(state.x)),
             "shift": float(self.mu),
         }
@@ -151,11 +188,11 @@ class SurfaceTension:
         return np.ascontiguousarray(x, self.dtype)
 
     def _mass(self, x):
-        return surface.lumped_mass(x, self.faces)
+        return operators.lumped_mass(x, self.faces)
 
     def _metric(self, x):
         """P ⊗ I₃ with P = M/R² + L, dimensionless like the area Hessian."""
-        P = sp.diags(self._mass(x) / self.vertex_radius ** 2) + surface.cotangent_laplacian(x, self.faces)
+        P = sp.diags(self._mass(x) / self.vertex_radius ** 2) + operators.cotangent_laplacian(x, self.faces)
         return sp.kron(P, sp.eye(3), format="csc")
 
     def _droplet_columns(self, gv):
@@ -193,7 +230,7 @@ class SurfaceTension:
         walls in the reduced basis B (x = x₀ + B·q), which keeps contact lines on their planes."""
         B = None
         if self.wetting.contacts:  # near the minimum (μ small) only normal moves: see Wetting.basis
-            B = self.wetting.basis(x, surface.vertex_normals(x, self.faces) if self.mu < MU_NORMAL else None)
+            B = self.wetting.basis(x, vertex_normals(x, self.faces) if self.mu < MU_NORMAL else None)
         if B is not None:
             K, residual, columns = (B.T @ K @ B).tocsc(), B.T @ residual, B.T @ columns
         dx, dlam = self._solve_full(K, residual, columns, volume_gap)
@@ -234,7 +271,7 @@ class SurfaceTension:
         wet = self._wetting(x)
         ga, gv = self._gradients(self._cast(x))
         lam = self._least_squares_lambda(ga, gv) if self.lam is None else self.lam  # before the first step
-        off = np.abs(surface.curvature(ga, gv) - lam[self.topology.droplet]) * self.vertex_radius / 2
+        off = np.abs(operators.curvature(ga, gv) - lam[self.topology.droplet]) * self.vertex_radius / 2
         off[wet.line] = 0
         if not wet.contacts:
             return float(off.max())
@@ -243,11 +280,11 @@ class SurfaceTension:
 
     def _upkeep(self, x):
         keep = self.upkeep
-        if keep.smooth_below <= 0 or surface.min_angle(x, self.faces) >= keep.smooth_below:
+        if keep.smooth_below <= 0 or min_angle(x, self.faces) >= keep.smooth_below:
             return x
         line = self.wetting.line
         smoothed = upkeep_.tangential_smoothing(x, self.faces, keep.smoothing, keep.iterations,
                                                 fixed=line if len(line) else None)
         self.mu = max(self.mu, 1e-2)  # the smoothing moved it off the Newton path
-        normals = self.wetting.tangential(surface.vertex_normals(smoothed, self.faces))
+        normals = self.wetting.tangential(vertex_normals(smoothed, self.faces))
         return self._project(self._cast(smoothed), normals)

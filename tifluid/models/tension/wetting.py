@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from tifluid.core.errors import BadInput
-from tifluid.kernels.surface import _skew
+from tifluid.geometry.vectors import cross_matrix
 
 ON_PLANE = 1e-6  # a rim vertex this close to a wall (over the droplet's size) lies on it
 
@@ -46,7 +46,9 @@ class Contact:
 class Wetting:
     """The contacts of a scene's droplets with its walls, found from the rims of the meshes."""
 
-    def __init__(self, scene, x):
+    def __init__(self, scene, x, origins=None):
+        """`origins` (D, 3): the droplets' volume origins, where already chosen (a resumed run's);
+        by default each wetting droplet's centroid in `x`, on its wall's plane if it has one wall."""
         top, walls = scene.topology, scene.walls
         x = np.asarray(x, np.float64)
         self.n, self.walls, self.ranges = len(x), walls, top.vertex_ranges
@@ -59,8 +61,8 @@ class Wetting:
             v0, v1 = top.vertex_ranges[d]
             size = np.ptp(x[v0:v1], axis=0).max()
             found = [(loop, self._wall_of(x[loop], size, d)) for loop in rims]
-            centroid = x[v0:v1].mean(axis=0)
-            if len(found) == 1:  # on one wall: the origin on its plane, the base adds nothing
+            centroid = x[v0:v1].mean(axis=0) if origins is None else np.array(origins[d], np.float64)
+            if len(found) == 1 and origins is None:  # on one wall: the origin on its plane, the base adds nothing
                 w = walls[found[0][1]]
                 centroid -= (centroid - w.point) @ np.asarray(w.normal) * np.asarray(w.normal)
             self.origins[d] = centroid
@@ -124,7 +126,7 @@ class Wetting:
 
     def _shoelace_hessian(self, c: Contact) -> sp.csc_matrix:
         k = c.loop
-        block = -0.5 * _skew(c.normal)  # ∂²/∂p_k∂p_{k+1}; its transpose below the diagonal
+        block = -0.5 * cross_matrix(c.normal)  # ∂²/∂p_k∂p_{k+1}; its transpose below the diagonal
         rows = (3 * k[:, None, None] + np.arange(3)[None, :, None]).repeat(3, axis=2)
         cols = (3 * np.roll(k, -1)[:, None, None] + np.arange(3)[None, None, :]).repeat(3, axis=1)
         vals = np.broadcast_to(block, (len(k), 3, 3))

@@ -1,8 +1,11 @@
-"""Progress for a stderr that is not a terminal (a log file, CI): a few plain lines, not `\\r` updates."""
+"""Progress on stderr (stdout is for data): a tqdm bar on a terminal, a few plain lines elsewhere
+(a log file, CI), or nothing. Shared by a run (tifluid.sim.runner) and a report's members."""
 from __future__ import annotations
 
 import sys
 import time
+
+from tqdm import tqdm
 
 
 class PlainProgress:
@@ -27,3 +30,21 @@ class PlainProgress:
 
     def close(self) -> None:
         pass
+
+
+class _NoProgress:
+    def update(self, n):
+        pass
+
+    def close(self):
+        pass
+
+
+def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None = None):
+    """A tqdm bar on stderr (stdout is for data), or one that does nothing."""
+    if not enabled:
+        return _NoProgress()
+    if not sys.stderr.isatty():  # a log file or CI: a line every 10%, not \r updates
+        return PlainProgress(total, initial, desc)
+    return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="step", dynamic_ncols=True,
+                leave=False)

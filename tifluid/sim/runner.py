@@ -11,12 +11,11 @@ import io
 import json
 import os
 import platform
-import signal
 import sys
-import threading
 import time
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass, field
+from importlib.metadata import version
 from pathlib import Path
 
 import numpy as np
@@ -26,15 +25,26 @@ from tifluid.kernels import runtime
 from tifluid.sim import build
 from tifluid.sim import checkpoint
 from tifluid.io import files as fileio
+from tifluid.io.frames import FrameWriter, frame_path, read_png
+from tifluid.io.progress import progress_bar
 from tifluid.geometry import metrics
+from tifluid.sim import signals
 from tifluid.sim.driver import Driver
 from tifluid.core.errors import BadInput, Diverged, Interrupted
 from tifluid.config.presets import Preset
 from tifluid.core.state import State
+from tifluid.models.paper import factory as paper  # the public Simulation facade is the paper's model
 
-# The factories live in tifluid.sim.build; these names stay for the viewer, the report and old callers.
-build_mesh, build_simulation, constants = build.build_mesh, build.build_simulation, build.constants
+# The factories live in tifluid.sim.build and each model's package; these names stay for old callers.
+build_mesh, constants = build.build_mesh, paper.constants
 CHUNK_SECONDS = 0.2  # step in chunks of about this long between looks at signals and outputs
+
+
+def build_simulation(preset: Preset, vertices=None, faces=None):
+    """A tifluid.Simulation of a one-droplet preset (the public facade), from its start mesh."""
+    if vertices is None:
+        vertices, faces = build.build_mesh(preset)
+    return paper.simulation(preset, vertices, faces)
 
 
 def ply_bytes(vertices, faces) -> bytes:
@@ -68,17 +78,14 @@ def metrics_csv(rows) -> str:
     return buf.getvalue()
 
 
-INTEGER_COLUMNS = ("step", "droplet", "inverted_faces", "droplet_count")
-
-
 def read_metrics_csv(text: str) -> list:
-    return [{k: (int(v) if k in INTEGER_COLUMNS else float(v) if v != "" else None) for k, v in r.items()}
-            for r in csv.DictReader(io.StringIO(text))]
+    """`metrics_csv`'s rows back, each value as it was: an int where written as one (a float is
+    written with its repr, which always has a '.', an exponent, inf or nan), a float, or None."""
+    value = lambda v: None if v == "" else int(v) if str(v).lstrip("-").isdigit() else float(v)
+    return [{k: value(v) for k, v in r.items()} for r in csv.DictReader(io.StringIO(text))]
 
 
 def versions() -> dict:
-    from importlib.metadata import version
-
     return {"tifluid": __version__, "taichi": version("taichi"), "numpy": np.__version__,
             "trimesh": version("trimesh"), "python": platform.python_version(), "platform": platform.platform()}
 
@@ -92,16 +99,8 @@ def stop_on_signals(flag: dict):
         runtime.request_stop()
 
     runtime.clear_stop()
-
-    if threading.current_thread() is not threading.main_thread():  # only the main thread may set handlers
+    with signals.handled_by(handler):
         yield
-        return
-    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield
-    finally:
-        for s, h in old.items():
-            signal.signal(s, h)
 
 
 @dataclass
@@ -191,7 +190,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
               "threads": runtime.threads(), "dtype": preset.run.dtype, "model": preset.forces.model,
               "mesh": {"vertices": top.n_vertices, "faces": len(top.faces), "edges": len(top.edges),
                        "droplets": top.n_droplets},
-              "constants": getattr(driver.integrator, "constants", {}) | {"per_edge": preset.forces.per_edge}}
+              "constants": driver.integrator.constants | {"per_edge": preset.forces.per_edge}}
     book, start = {"rows": driver.rows(), "frames": 0}, driver.state.x  # the camera frames the start
     if resume:
         _restore(out, preset, driver, book)
@@ -205,7 +204,7 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
     timings.update(first_step_s=None, kernel_s=0.0, metrics_s=0.0, render_s=0.0, checkpoint_s=0.0)
     bar = progress_bar(progress, driver.limit, driver.state.step)
     state, every, chunk, limit = driver.state, preset.run.checkpoint_every, 1, driver.limit
-    dt = getattr(driver.integrator, "dt", None) if preset.forces.model == "liquid" else None
+    dt = driver.integrator.dt  # a timed model's frames fall due by simulated time
     with stop_on_signals(flag):  # also while finishing: a second Ctrl-C must not cut a file short
         t0 = time.perf_counter()
         try:
@@ -285,23 +284,16 @@ def _finish(out, driver, book, record, status, timings, started) -> None:
         raise
     timings["total_s"] = time.perf_counter() - started
     record.update(status=status, step=driver.state.step, frames=book["frames"], timings=timings,
-                  events=_plain(driver.events))
+                  events=fileio.json_ready(driver.events))
     fileio.write_json(out / "run.json", record)
 
 
-def _plain(value):
-    """numpy scalars and arrays inside events as JSON numbers and lists."""
-    if isinstance(value, dict):
-        return {k: _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple, np.ndarray)):
-        return [_plain(v) for v in value]
-    return value.item() if isinstance(value, np.generic) else value
-
-
 def _checkpoint(out: Path, driver: Driver, book: dict) -> None:
-    """The whole state (every field), the topology it lives on, and the run's bookkeeping."""
+    """The whole state (every field, the model's held numbers too), the topology it lives on, the
+    driver's event state and the run's bookkeeping."""
     checkpoint.save(out / "checkpoint.npz", driver.scene, driver.state, previous=driver.previous,
-                    frames=book["frames"], rows=metrics_csv(book["rows"]), events=json.dumps(_plain(driver.events)))
+                    frames=book["frames"], rows=metrics_csv(book["rows"]), events=json.dumps(fileio.json_ready(driver.events)),
+                    driver=driver.event_state())
 
 
 def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
@@ -313,13 +305,17 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     if before != preset.to_dict():
         raise BadInput(f"{out}: the preset differs from the one this run started with; --resume needs the same preset")
     ck = checkpoint.read(out / "checkpoint.npz", max_step=(preset.run.max_steps if driver.duration else driver.limit) - 1)
-    if preset.forces.model == "paper" and ck["topology"].n_vertices != driver.scene.topology.n_vertices:
+    if driver.model.capabilities.keeps_mesh and ck["topology"].n_vertices != driver.scene.topology.n_vertices:
         raise BadInput(f"{out / 'checkpoint.npz'}: faces: expected the preset's mesh of "
-                       f"{driver.scene.topology.n_vertices} vertices (the paper's model never remeshes)")
-    if np.array_equal(ck["topology"].faces, driver.scene.topology.faces):
+                       f"{driver.scene.topology.n_vertices} vertices (the {preset.forces.model} model never remeshes)")
+    try:
+        if not np.array_equal(ck["topology"].faces, driver.scene.topology.faces):  # remeshed or merged since
+            # the start: the integrator rebuilds for the checkpoint's topology, then loads every number
+            driver.set_scene(driver.scene.with_topology(ck["topology"], ck["droplets"]), ck["state"].clone())
         driver.load(ck["state"])
-    else:  # remeshed or merged since the start
-        driver.set_scene(driver.scene.with_topology(ck["topology"], ck["droplets"]), ck["state"])
+        driver.restore_events(ck["driver"])
+    except BadInput as exc:  # a held number or an event field of the wrong shape
+        raise BadInput(f"{out / 'checkpoint.npz'}: {exc}") from None
     try:
         rows = read_metrics_csv(ck["rows"])
     except (ValueError, TypeError, KeyError):
@@ -330,43 +326,20 @@ def _restore(out: Path, preset: Preset, driver: Driver, book: dict) -> None:
     driver.previous, book["frames"], book["rows"], driver.events = ck["previous"], ck["frames"], rows, ck["events"]
 
 
-class _NoProgress:
-    def update(self, n):
-        pass
-
-    def close(self):
-        pass
-
-
-def progress_bar(enabled: bool, total: int, initial: int = 0, desc: str | None = None):
-    """A tqdm bar on stderr (stdout is for data), or one that does nothing."""
-    if not enabled:
-        return _NoProgress()
-    if not sys.stderr.isatty():  # a log file or CI: a line every 10%, not \r updates
-        from tifluid.app.progress import PlainProgress
-
-        return PlainProgress(total, initial, desc)
-    from tqdm import tqdm
-
-    return tqdm(total=total, initial=initial, desc=desc, file=sys.stderr, unit="step", dynamic_ncols=True,
-                leave=False)
-
-
 class _FrameSink:
     """Renders each frame with one Renderer and hands it to the background FrameWriter."""
 
     def __init__(self, preset: Preset, out: Path, vertices, resume_frames: int):
-        from tifluid.io import frames
         from tifluid.render import raster as render
 
         r, o = preset.render, preset.output
         self.camera = camera_for(preset, vertices)
         self.renderer = render.Renderer(width=r.width, height=r.height, ssaa=r.ssaa)
         self.style = render_style(preset)
-        self.writer = frames.FrameWriter(out, fps=o.fps, frames=o.frames, video=o.video, gif=o.gif)
+        self.writer = FrameWriter(out, fps=o.fps, frames=o.frames, video=o.video, gif=o.gif)
         # A resumed run's video is re-encoded from the frames already on disk.
         for k in range(resume_frames):
-            self.writer.add(k, frames.read_png(frames.frame_path(out, k)), png=False)
+            self.writer.add(k, read_png(frame_path(out, k)), png=False)
 
     def add(self, index: int, vertices, faces) -> None:
         self.writer.add(index, self.renderer.render(vertices, faces, self.camera, **self.style))
