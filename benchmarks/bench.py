@@ -177,28 +177,28 @@ def paper_run_s() -> float:
 
 
 def first_use_worker() -> None:
-    """Run in a fresh process: ms to the first step of a first and a second Simulation, and to the
-    first frame of a first and a second Renderer (the second reuses the first's compiled kernels)."""
+    """Run in a fresh process: ms to the first step of a first Simulation, and the slowest first
+    step of nine more made while all stay alive (they share the first one's compiled kernels); the
+    same for ten Renderers' first frames (300x300) and ten Glasses' (100x100)."""
     from tifluid.render.glass import Glass
     from tifluid.render.raster import Renderer
     from tifluid.kernels.solver import Simulation
 
     v, f, c = droplet(258)
+    kinds = {"simulation": (lambda: Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp), lambda s: s.step()),
+             "renderer": (lambda: Renderer(300, 300), lambda r: r.render(v, f)),
+             "glass": (lambda: Glass(100, 100), lambda g: g.render(v, f))}
     out = {}
-    for k in ("first", "second"):
-        t = time.perf_counter()
-        sim = Simulation(v, f, kg=c.kg, ke=c.ke, maxdisp=c.maxdisp)
-        sim.step()
-        out[f"{k}_simulation_ms"] = 1000 * (time.perf_counter() - t)
-        sim.close()
-        t = time.perf_counter()
-        with Renderer(300, 300) as r:
-            r.render(v, f)
-        out[f"{k}_renderer_ms"] = 1000 * (time.perf_counter() - t)
-        t = time.perf_counter()
-        with Glass(100, 100) as g:
-            g.render(v, f)
-        out[f"{k}_glass_ms"] = 1000 * (time.perf_counter() - t)
+    for kind, (make, use) in kinds.items():
+        alive, ms = [], []
+        for _ in range(10):
+            t = time.perf_counter()
+            alive.append(make())
+            use(alive[-1])
+            ms.append(1000 * (time.perf_counter() - t))
+        out[f"first_{kind}_ms"], out[f"second_{kind}_ms"] = ms[0], max(ms[1:])
+        for obj in alive:
+            obj.close()
     print(json.dumps(out))
 
 
@@ -299,9 +299,9 @@ def table(result: dict) -> str:
 
 def _first_use_line(u: dict) -> str:
     return (f"first use (fresh process, warm disk cache): Simulation to its first step {u['first_simulation_ms']:.0f} ms, "
-            f"a second one {u['second_simulation_ms']:.1f} ms; Renderer to its first frame {u['first_renderer_ms']:.0f} ms, "
-            f"a second one {u['second_renderer_ms']:.1f} ms; Glass (100x100) {u.get('first_glass_ms', float('nan')):.0f} ms, "
-            f"a second one {u.get('second_glass_ms', float('nan')):.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
+            f"nine more alive beside it at most {u['second_simulation_ms']:.1f} ms each; Renderer to its first frame {u['first_renderer_ms']:.0f} ms, "
+            f"nine more alive at most {u['second_renderer_ms']:.1f} ms; Glass (100x100) {u.get('first_glass_ms', float('nan')):.0f} ms, "
+            f"nine more alive at most {u.get('second_glass_ms', float('nan')):.1f} ms; `tifluid run paper` {u['paper_command_s']:.2f} s (median)")
 
 
 def _log(quiet: bool):

@@ -35,7 +35,8 @@ MAX_LINES = 550
 # tifluid's CLI has imported already (numpy, scipy.sparse; 2 shared cores, 5 runs):
 HEAVY = ("taichi", "manifold3d", "gpytoolbox", "matplotlib",
          "trimesh",  # 0.4-0.6 s (1.3-2 s alone): only mesh files need it, generated meshes don't
-         "scipy.optimize",  # 0.12-0.24 s: the paper's per-edge 1/ke only; `tifluid presets` loads its module
+         "scipy",  # 0.35 s on top of numpy (scipy.sparse 0.14, scipy.spatial 0.11, scipy.linalg, .special):
+                   # `tifluid presets` and the paper's run never need it
          )
 # The one import made late on purpose: the command's entry point installs its SIGINT/SIGTERM
 # handlers first, then imports the CLI (about 1 s), so an interrupt during it is one line, exit 130.

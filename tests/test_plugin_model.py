@@ -169,7 +169,7 @@ def test_an_unknown_model_is_one_line_naming_the_registered_ones(tmp_path, capsy
     code = main(["run", "paper", "--out", str(tmp_path / "o"), "--quiet", "--set", 'forces.model="nope"'])
     err = capsys.readouterr().err
     assert code == 2 and err.count("\n") == 1
-    assert "[forces] model: expected one of paper, surface-tension, liquid, got 'nope'" in err
+    assert "[forces] model: expected one of 'paper', 'surface-tension', 'liquid', got 'nope'" in err
     assert not (tmp_path / "o").exists()
 
 
@@ -177,4 +177,4 @@ def test_an_unknown_model_names_the_plugins_too(plugin, tmp_path):
     folder, env = plugin
     proc = tifluid(["run", "paper", "--out", tmp_path / "o", "--set", 'forces.model="nope"'], env, folder)
     assert proc.returncode == 2 and proc.stdout == "" and proc.stderr.count("\n") == 1
-    assert "expected one of paper, surface-tension, liquid, drift, got 'nope'" in proc.stderr
+    assert "expected one of 'paper', 'surface-tension', 'liquid', 'drift', got 'nope'" in proc.stderr

@@ -112,14 +112,27 @@ def test_ten_live_glasses_compile_once_and_trace_what_a_lone_one_traces(compilat
             assert np.array_equal(face, hits[k][0]) and np.array_equal(t, hits[k][1])
 
 
-@pytest.mark.parametrize("dtype, repulsion", [("f32", "direct"), ("f64", "barnes-hut")])
+def numpy_step(x, edges, kg, ke, maxdisp):
+    """The paper's step in float64 numpy (no box): an account kept outside the shared fields."""
+    disp = model.repulsion_numpy(x, kg * kg)
+    d = x[edges[:, 0]] - x[edges[:, 1]]
+    pull = d * (np.linalg.norm(d, axis=1, keepdims=True) / ke)
+    np.add.at(disp, edges[:, 0], -pull)
+    np.add.at(disp, edges[:, 1], pull)
+    length = np.linalg.norm(disp, axis=1, keepdims=True)
+    return x + disp / length * np.minimum(length, maxdisp)
+
+
+@pytest.mark.parametrize("dtype, repulsion", [("f32", "direct"), ("f64", "direct"), ("f64", "barnes-hut")])
 def test_ten_live_simulations_compile_once_and_step_as_a_lone_one_does(compilations, dtype, repulsion):
     cases = drops()
     c = model.normalised(*cases[0][:2])
 
     def make(k):
         v, f, _ = cases[k]
-        return Simulation(v, f, kg=c.kg, ke=c.ke * (1 + 0.1 * k), maxdisp=c.maxdisp, dtype=dtype, repulsion=repulsion)
+        # pairs with one ke: their springs are the same, each other's turn leaves them in the fields
+        return Simulation(v, f, kg=c.kg, ke=c.ke * (1 + 0.1 * (k // 2)), maxdisp=c.maxdisp, dtype=dtype,
+                          repulsion=repulsion)
 
     def run(sim, k, rounds=range(3)):
         """Each round one step, a poke in round 1 (a new ke for odd k, a reset for even ones): the
@@ -145,6 +158,12 @@ def test_ten_live_simulations_compile_once_and_step_as_a_lone_one_does(compilati
     for k in range(TEN):
         lone = make(k)
         assert run(lone, k).tobytes() == taking_turns[k].tobytes()
+        if (dtype, repulsion) == ("f64", "direct"):     # and right, not only alike: each with its own ke
+            v, edges = cases[k][0], lone.edges
+            x = 0.9 * v if k % 2 == 0 else numpy_step(v, edges, c.kg, c.ke * (1 + 0.1 * (k // 2)), c.maxdisp)
+            for _ in range(2):
+                x = numpy_step(x, edges, c.kg, lone.ke, c.maxdisp)
+            assert np.abs(taking_turns[k] - x).max() <= 1e-9 * np.abs(x).max()
         lone.close()
 
 

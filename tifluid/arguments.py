@@ -4,4 +4,5 @@ from tifluid.config.arguments import (  # noqa: F401
     check_edge_inv_ke, check_simulation_args,
 )
 
-__all__ = ["DTYPES", "ARCHS", "REPULSIONS", "MAX_THREADS", "check_vertices", "check_faces", "check_box", "check_edge_inv_ke", "check_simulation_args"]
+__all__ = ["DTYPES", "ARCHS", "REPULSIONS", "MAX_THREADS", "check_vertices", "check_faces",
+           "check_box", "check_edge_inv_ke", "check_simulation_args"]

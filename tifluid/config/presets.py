@@ -23,7 +23,7 @@ else:  # pragma: no cover
 
 from tifluid.io import files as fileio
 from tifluid.core.errors import BadInput
-from tifluid.config.schema import MESH_KINDS, SECTIONS, Droplet, Fluid, Forces, Mesh, Output, Render, Run, Wall, spec  # noqa: F401
+from tifluid.config.schema import MESH_KINDS, SECTIONS, Droplet, Fluid, Forces, Mesh, Output, Render, Run, Wall  # noqa: F401
 from tifluid.models import registry
 
 

@@ -2,9 +2,10 @@
 default, range or choices and a one-line doc (`spec`). tifluid.config.presets reads, checks and writes
 presets against it.
 
-[forces], [fluid] and [run] are assembled: the keys every model shares (the Core* classes below),
-then each registered model's own keys (tifluid.models.registry; the paper's constants and box, the
-liquid's time step and upkeep), so that a model plugin brings its keys with it.
+[forces], [fluid] and [run] are assembled: the keys every model shares (the Core* classes below)
+and each registered model's own keys (tifluid.models.registry; the paper's constants and box, the
+liquid's time step and upkeep), in the order presets have always been written (ORDER), so that a
+model plugin brings its keys with it.
 """
 from __future__ import annotations
 
@@ -99,11 +100,26 @@ class CoreRun:
     checkpoint_every: int = spec(0, range=(0, 10**8), doc="save the state every k steps for --resume (0: never)")
 
 
+# The order presets are written in (run.json, a preset the viewer saves): the built-in keys where
+# they have always been; any other key (a plugin's) follows them, in registration order.
+ORDER = {
+    "forces": ("model", "mode", "sigma", "mu", "kg", "ke", "maxdisp", "upkeep", "merge", "merge_gap", "split",
+               "split_radius", "smoothing", "follow", "neck_edges", "per_edge", "per_edge_project", "repulsion",
+               "theta"),
+    "run": ("steps", "max_steps", "tolerance", "dt", "cfl", "duration", "seed", "dtype", "arch", "box", "threads",
+            "start", "checkpoint_every"),
+}
+
+
 def assembled(name: str, core, doc: str):
-    """The dataclass of a section: `core`'s keys, then every registered model's keys of it."""
-    own = {f.name for f in dataclasses.fields(core)}
-    keys = [key for key in registry.preset_keys(name.lower()) if key[0] not in own]
-    cls = dataclasses.make_dataclass(name, keys, bases=(core,), namespace={"__doc__": doc})
+    """The dataclass of a section: `core`'s keys and every registered model's keys of it, in ORDER."""
+    shared = [(f.name, f.type, dataclasses.field(default=f.default, default_factory=f.default_factory,
+                                                 metadata=f.metadata)) for f in dataclasses.fields(core)]
+    own = {key for key, _, _ in shared}
+    keys = shared + [key for key in registry.preset_keys(name.lower()) if key[0] not in own]
+    order = ORDER.get(name.lower(), ())
+    keys.sort(key=lambda key: order.index(key[0]) if key[0] in order else len(order))
+    cls = dataclasses.make_dataclass(name, keys, namespace={"__doc__": doc})
     cls.__module__ = __name__
     return cls
 

@@ -16,7 +16,6 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-import scipy.sparse as sp
 
 
 def half_edges(faces) -> np.ndarray:
@@ -40,12 +39,6 @@ def neighbour_csr(n: int, edge_list):
     offsets = np.zeros(n + 1, np.int32)
     np.cumsum(np.bincount(src, minlength=n), out=offsets[1:])
     return offsets, dst[order].astype(np.int32), eid[order].astype(np.int32)
-
-
-def vertex_adjacency(n: int, edge_list) -> sp.csr_matrix:
-    """(n, n) the symmetric 0/1 adjacency matrix of the undirected `edge_list` (E, 2), as float64."""
-    e = np.asarray(edge_list)
-    return sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
 
 
 def boundary_edges(faces) -> np.ndarray:

@@ -20,7 +20,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from tifluid.core.topology import edges, vertex_adjacency
+from tifluid.core.topology import edges
+from tifluid.geometry.operators import vertex_adjacency
 from tifluid.geometry.meshes import cap_radius, equal_volume_area
 
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.polynomial import legendre
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import connected_components
 
 from tifluid.core.errors import BadInput
 from tifluid.core.topology import closedness_problem, edges, half_edges
@@ -148,6 +146,8 @@ def validate(vertices, faces, source: str = "mesh") -> None:
         raise BadInput(f"{source}: non-manifold vertex {pinched[0]} (the faces around it form "
                        f"more than one fan; {len(pinched)} such vertices in all); expected a surface "
                        "that is a disc around every vertex")
+    from scipy.sparse import coo_matrix  # scipy: about a third of a second, and the paper's run never needs it
+    from scipy.sparse.csgraph import connected_components
     undirected = edges(faces)
     graph = coo_matrix((np.ones(len(undirected)), tuple(undirected.T)), shape=(len(vertices),) * 2)
     count = connected_components(graph, directed=False)[0]
@@ -162,6 +162,9 @@ def non_manifold_vertices(faces) -> np.ndarray:
     Corners (face, vertex) are joined across each edge: corner i of face f and the corner at the
     same vertex of the face across edge (i, i+1). A manifold vertex's corners form one group.
     """
+    from scipy.sparse import coo_matrix  # scipy: about a third of a second, and the paper's run never needs it
+    from scipy.sparse.csgraph import connected_components
+
     faces = np.asarray(faces, np.int64)
     n = int(faces.max()) + 1
     start, end = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)  # half-edge 3f+i: corner i -> i+1
@@ -228,9 +231,8 @@ def equal_volume_radius(volume):
 
 
 def equal_volume_area(volume):
-    """The area of the sphere of `volume`, 4πR² with R = equal_volume_radius(volume): the least
-    area that holds it."""
-    return 4 * np.pi * equal_volume_radius(volume) ** 2
+    """The area of the sphere of `volume`, 4π(3V/4π)^(2/3): the least area that holds it."""
+    return 4 * np.pi * (3 * volume / (4 * np.pi)) ** (2 / 3)
 
 
 MIN_LINE_VERTICES = 40  # the issue's floor for a cap's contact line (the base at 150° is small)

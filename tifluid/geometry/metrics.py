@@ -8,7 +8,7 @@ import numpy as np
 
 from tifluid.geometry import meshes
 from tifluid.geometry.faces import face_areas, face_normals_unnormalised
-from tifluid.geometry.meshes import equal_volume_area, solid_moments
+from tifluid.geometry.meshes import solid_moments
 
 # Column order of metrics.csv.
 FIELDS = ("volume", "area", "sphericity", "axis_ratio", "pole_ratio", "radius_deviation",
@@ -21,8 +21,8 @@ def surface_area(vertices, faces) -> float:
 def shape_metrics(vertices, faces, previous=None, edges=None) -> dict:
     """Every metric of FIELDS as a plain float (inverted_faces an int).
 
-    - sphericity π^(1/3)(6V)^(2/3)/A (the equal-volume sphere's area over A): 1 for a sphere,
-      less for anything else;
+    - sphericity π^(1/3)(6V)^(2/3)/A (the equal-volume sphere's area over A, written as Wadell
+      defined it, so its digits stay those of earlier versions): 1 for a sphere, less for anything else;
     - axis_ratio sqrt(max/min eigenvalue) of the solid's second moments: 1 when round;
     - pole_ratio sqrt(S_zz / mean(S_xx, S_yy)): > 1 prolate along z (a football), < 1 oblate;
     - radius_deviation std/mean of vertex distance from the centroid;
@@ -45,7 +45,7 @@ def shape_metrics(vertices, faces, previous=None, edges=None) -> dict:
     return {
         "volume": float(volume),
         "area": area,
-        "sphericity": float(equal_volume_area(abs(volume)) / area),
+        "sphericity": float(np.pi ** (1 / 3) * (6 * abs(volume)) ** (2 / 3) / area),
         "axis_ratio": float(np.sqrt(eig[-1] / eig[0])) if eig[0] > 0 else float("inf"),
         "pole_ratio": float(np.sqrt(S[2, 2] / ((S[0, 0] + S[1, 1]) / 2))),
         "radius_deviation": float(r.std() / r.mean()),

@@ -18,6 +18,12 @@ from tifluid.geometry.faces import cotangents, face_areas, face_normals_unnormal
 from tifluid.geometry.vectors import cross_matrix
 
 
+def vertex_adjacency(n: int, edge_list) -> sp.csr_matrix:
+    """(n, n) the symmetric 0/1 adjacency matrix of the undirected `edge_list` (E, 2), as float64."""
+    e = np.asarray(edge_list)
+    return sp.coo_matrix((np.ones(2 * len(e)), (np.r_[e[:, 0], e[:, 1]], np.r_[e[:, 1], e[:, 0]])), (n, n)).tocsr()
+
+
 def cotangent_laplacian(x, faces) -> sp.csr_matrix:
     """L (N, N), symmetric positive semi-definite, rows summing to 0, with ∇A = L·x:
     L_ij = −½(cot α_ij + cot β_ij) for each edge ij (one cotangent on a boundary edge)."""

@@ -143,11 +143,10 @@ class Pool:
     host; each class says what it keeps). `make(*layout, *room)` builds a set; `share` replaces a
     set with less room than asked for by one with the room of both (the kernels then compile again,
     once; the data in the old set is lost, so only objects that can load theirs again ask for room).
-    `made` counts the sets built. Hold `lock` while using a set: two objects of one layout never
-    interleave their kernels."""
+    Hold `lock` while using a set: two objects of one layout never interleave their kernels."""
 
     def __init__(self, make):
-        self.make, self._sets, self.made = make, {}, 0
+        self.make, self._sets = make, {}
         self.lock = threading.RLock()
 
     def share(self, layout: tuple, room: tuple = ()):
@@ -160,7 +159,6 @@ class Pool:
             fields.destroy()
         fields = self._sets[layout] = self.make(*layout, *room)
         fields.room, fields.owner = room, None
-        self.made += 1
         return fields
 
     @staticmethod

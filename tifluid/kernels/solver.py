@@ -166,7 +166,7 @@ class _Fields:
         fb.dense(ti.i, n_csr).place(self.neighbours, self.inv_ke)
         fb.place(self.status)
         self.tree = fb.finalize()
-        self.springs = None   # the CSR arrays in them, as uploaded (Simulation._springs)
+        self.csr = None   # the CSR arrays in them, as uploaded (Simulation._csr)
 
     def destroy(self) -> None:
         self.tree.destroy()
@@ -209,7 +209,7 @@ class Simulation:
         with _FIELDS.lock:
             self._f = _FIELDS.share((dtype, n, max(6 * n, len(self.neighbours))))
         self._held = (np.array(vertices, self._np_dtype), 0)  # loaded into the fields on first use
-        self._springs = self._csr()
+        self._csr = self._csr_arrays()
         # ε² ~ (1e-9 of an edge)²: negligible next to any real pair distance, safe in f32.
         self.repulsion = make_repulsion(repulsion, n, ftype, (1e-9 * mean_edge) ** 2 if dtype == "f64"
                                         else (1e-6 * mean_edge) ** 2, theta)
@@ -260,7 +260,7 @@ class Simulation:
             self._upload(vertices)
             self._f.status[None] = 0
 
-    def _csr(self) -> tuple:
+    def _csr_arrays(self) -> tuple:
         """The CSR arrays the springs read: offsets, neighbours and each entry's 1/ke."""
         return self.offsets, self.neighbours, (self._relative_stiffness / self.ke).astype(self._np_dtype)
 
@@ -268,9 +268,9 @@ class Simulation:
         """Positions into the fields, and the CSR with its 1/ke unless they hold the same already
         (another Simulation of this mesh and ke took its turn: three copies saved at each turn)."""
         f = self._f
-        if f.springs is not self._springs and not (f.springs and all(map(np.array_equal, f.springs, self._springs))):
-            upload_springs(f.offsets, f.neighbours, f.inv_ke, *self._springs)
-        f.springs = self._springs
+        if f.csr is not self._csr and not (f.csr and all(map(np.array_equal, f.csr, self._csr))):
+            upload_springs(f.offsets, f.neighbours, f.inv_ke, *self._csr)
+        f.csr = self._csr
         upload_positions(f.pos, np.ascontiguousarray(vertices, dtype=self._np_dtype))
 
     @property
@@ -282,7 +282,7 @@ class Simulation:
         if ke is not None:
             self._check_open()
             self.ke = float(ke)
-            self._springs = self._csr()
+            self._csr = self._csr_arrays()
             with _FIELDS.lock:
                 if self._held is None:  # in the fields: every edge's new 1/ke there (held ones load it in turn)
                     self._upload(self.vertices)

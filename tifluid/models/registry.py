@@ -155,7 +155,7 @@ def get(name: str) -> Model:
     """The model called `name`; BadInput naming the registered ones otherwise."""
     _discover()
     if name not in _models:
-        raise BadInput(f"[forces] model: expected one of {', '.join(_models)}, got {name!r}")
+        raise BadInput(f"[forces] model: expected one of {', '.join(map(repr, _models))}, got {name!r}")
     return _models[name]
 
 

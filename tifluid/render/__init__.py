@@ -3,7 +3,7 @@ walls. Public API: `tifluid.render.render(vertices, faces, ...)`. Taichi loads o
 renderer is asked for."""
 import importlib
 
-_EXPORTS = {"render": "raster", "Renderer": "raster", "render_file": "raster", "Camera": "camera"}
+_EXPORTS = {"render": "raster", "Renderer": "raster", "render_file": "raster", "SHADINGS": "raster", "Camera": "camera"}
 
 
 def __getattr__(name):

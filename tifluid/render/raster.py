@@ -28,7 +28,8 @@ import numpy as np
 
 from tifluid.render import walls as walls_render
 from tifluid.kernels.runtime import Pool, current_arch, init, ti
-from tifluid.render.camera import LUT_SIZE, SSAA, Camera, check_colour, check_mesh, check_size, fitted_camera, gamma_lut, to_linear, unit_vector, unit, vec3_at
+from tifluid.render.camera import (LUT_SIZE, Camera, check_colour, check_mesh, check_size, fitted_camera, gamma_lut,
+                                   to_linear, unit, unit_vector, vec3_at)
 from tifluid.core.errors import BadInput
 from tifluid.io import mesh_files
 from tifluid.io.frames import write_png

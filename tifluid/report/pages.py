@@ -269,7 +269,8 @@ def to_markdown(report: dict) -> str:
 
 
 def _section_html(section: dict, pngs: dict, level: int = 3, table_id: str = "") -> str:
-    """A physics section (report_physics, report_walls): title, sentences, a table, its plots."""
+    """A physics section (a model's ReportSection, tifluid.report.physics, tifluid.report.walls): title,
+    sentences, a table, its plots."""
     e = html.escape
     parts = [f"<h{level}>{e(section['title'])}</h{level}>"] + [f"<p>{e(line)}</p>" for line in section["lines"]]
     table = section["table"]

@@ -20,7 +20,6 @@ from tifluid.config.presets import Preset
 from tifluid.core.scene import BoxClamp, Droplet, Scene, Wall
 from tifluid.core.state import State
 from tifluid.core.topology import Topology
-from tifluid.models.tension.wetting import volumes
 
 GENERATORS = {
     "octasphere": lambda m: meshes.octasphere(m.level),
@@ -150,6 +149,8 @@ def scene(preset: Preset):
                      for k, ((v, f), spec) in enumerate(zip(parts, specs)))
     walls = tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle) for w in preset.walls)
     if walls:  # open drops: their volumes as the model measures them (origin on the wall, plus bases)
+        from tifluid.models.tension.wetting import volumes  # scipy: only a scene with walls needs it
+
         x = np.concatenate([v for v, _ in parts])
         measured = volumes(Scene(topology, droplets, walls), x)
         droplets = tuple(replace(d, volume=float(vol)) for d, vol in zip(droplets, measured))

@@ -11,7 +11,6 @@ from tifluid.sim import build
 from tifluid.geometry import meshes
 from tifluid.geometry import metrics
 from tifluid.geometry.faces import min_angle
-from tifluid.surgery import flow_upkeep, upkeep
 from tifluid.core.errors import BadInput, TopologyError
 from tifluid.core.state import State
 from tifluid.core.topology import Topology
@@ -119,6 +118,8 @@ class Driver:
         (`source`, the old positions by default), interpolated, so that a smooth potential stays
         smooth; anything else, and everything of a model without fields, from the nearest old
         vertex (`mapping`)."""
+        from tifluid.surgery import flow_upkeep  # scipy: only a model that changes its mesh needs it
+
         state = self.state.remapped(x_new, mapping)
         if not self.model.capabilities.fields:
             return state
@@ -135,18 +136,23 @@ class Driver:
         f = self.preset.forces
         if not self.model.capabilities.smoothing or not f.smoothing or f.upkeep == "off":
             return
+        from tifluid.surgery import flow_upkeep  # scipy: only a model that changes its mesh needs it
+
         fraction = f.smoothing * min(1.0, dt / self.integrator.dt)
         self.state.x, self.state.phi = flow_upkeep.smoothed(self.state.x, self.faces, self.state.phi, fraction)
 
     def remeshes(self) -> bool:
         """`upkeep = "remesh"`: a droplet whose smallest angle fell below REMESH_BELOW degrees is
-        remeshed isotropically at its mean edge length (a liquid: at the scene's starting mean edge) (a large deformation, such as a merged pair
-        rounding into one drop, stretches triangles that smoothing alone cannot mend)."""
+        remeshed isotropically at its mean edge length (a liquid: at the scene's starting mean edge):
+        a large deformation, such as a merged pair rounding into one drop, stretches triangles that
+        smoothing alone cannot mend."""
         can = self.model.capabilities
         if self.preset.forces.upkeep != "remesh" or not can.remeshing:
             return False
         if can.graded and self.preset.forces.neck_edges:
             return self.refines()
+        from tifluid.surgery import upkeep  # scipy and gpytoolbox: only a remesh needs them
+
         top, x, parts = self.scene.topology, self.state.x, []
         for d in range(top.n_droplets):
             v, f = top.droplet_mesh(d, x)
@@ -180,6 +186,8 @@ class Driver:
         REMESH_BELOW, or whose edges outgrew their targets (`flow_upkeep.sizing`: neck_edges around
         a neck) by LONG_EDGE or crowded below SHORT_EDGES of them, is remeshed to those targets; φ
         and q are interpolated onto the new vertices (the liquid's step then follows the shortest edges)."""
+        from tifluid.surgery import flow_upkeep  # scipy: only a model that changes its mesh needs it
+
         if self.state.step % REFINE_EVERY:
             return False
         from tifluid.surgery.merge_split import assembled

@@ -35,8 +35,7 @@ from tifluid.config.presets import Preset
 from tifluid.core.state import State
 from tifluid.models.paper import factory as paper  # the public Simulation facade is the paper's model
 
-# The factories live in tifluid.sim.build and each model's package; these names stay for old callers.
-build_mesh, constants = build.build_mesh, paper.constants
+build_mesh = build.build_mesh  # the start mesh (tifluid.sim.build), for the CLI, the viewer and the docs
 CHUNK_SECONDS = 0.2  # step in chunks of about this long between looks at signals and outputs
 
 

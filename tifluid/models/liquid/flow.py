@@ -42,7 +42,7 @@ import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
-from tifluid.core.topology import vertex_adjacency
+from tifluid.geometry.operators import vertex_adjacency
 from tifluid.geometry import operators
 from tifluid.geometry.faces import face_determinants, face_normals_unnormalised
 from tifluid.geometry.meshes import equal_volume_radius

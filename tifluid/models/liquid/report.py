@@ -19,9 +19,8 @@ import math
 import numpy as np
 from scipy.optimize import curve_fit
 
-from tifluid.models.liquid.flow import lamb_decay_rate, rayleigh_period
-
 from tifluid.geometry.meshes import equal_volume_area, equal_volume_radius
+from tifluid.models.liquid.flow import lamb_decay_rate, rayleigh_period
 
 TOPOLOGY_EVENTS = ("merge", "split")
 MIN_SPAN = 0.75  # periods of samples needed to state a measured period (two zero crossings)

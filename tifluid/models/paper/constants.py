@@ -13,7 +13,6 @@ stiffness per step (stable below ~0.14 on icospheres, ~0.075 on the UV 16×16 sp
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.sparse import coo_matrix
 
 from tifluid.geometry import meshes
 
@@ -75,7 +74,8 @@ def per_edge_inv_ke(vertices, faces, kg2: float, project: bool = True) -> np.nda
     With `project`, the mesh is first pushed radially onto a sphere of its own volume, so
     the droplet keeps fluid behaviour: it relaxes toward that sphere, not back to its start.
     """
-    from scipy.optimize import lsq_linear, nnls  # a fifth of a second; `tifluid presets` loads this module
+    from scipy.optimize import lsq_linear, nnls  # scipy: a third of a second; `tifluid presets` loads this module
+    from scipy.sparse import coo_matrix
 
     p = onto_sphere_of_volume(vertices, faces) if project else np.asarray(vertices, np.float64)
     edge_list = meshes.edges(faces)

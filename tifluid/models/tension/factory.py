@@ -2,8 +2,6 @@
 and γ. Taichi loads only in `build`."""
 from __future__ import annotations
 
-from tifluid.surgery.upkeep import Upkeep
-
 
 def build(preset, scene, state):
     """(SurfaceTension, the start state unchanged)."""
@@ -12,6 +10,7 @@ def build(preset, scene, state):
     r, f = preset.run, preset.forces
     runtime.init(r.arch, r.threads or None)
     from tifluid.models.tension.minimiser import SurfaceTension
+    from tifluid.surgery.upkeep import Upkeep
 
     upkeep = Upkeep.off() if f.upkeep == "off" else Upkeep()  # "remesh": the driver remeshes too
     return SurfaceTension(scene, dtype=r.dtype, tolerance=r.tolerance, upkeep=upkeep,
