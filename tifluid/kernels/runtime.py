@@ -142,7 +142,7 @@ class Pool:
     object, and the one before is told first (by the `leave` it gave, say to keep its data on the
     host; each class says what it keeps). `make(*layout, *room)` builds a set; `share` replaces a
     set with less room than asked for by one with the room of both (the kernels then compile again,
-    once; the data in the old set is lost, so only objects that can load theirs again ask for room).
+    once; its owner's `leave` runs first, then the data in the old set is lost).
     Hold `lock` while using a set: two objects of one layout never interleave their kernels."""
 
     def __init__(self, make):
@@ -156,6 +156,9 @@ class Pool:
             return fields
         if fields is not None:
             room = tuple(map(max, room, fields.room))
+            owner = fields.owner[0]() if fields.owner else None
+            if owner is not None and fields.owner[1] is not None:  # its owner keeps what it keeps
+                fields.owner[1](owner, fields)
             fields.destroy()
         fields = self._sets[layout] = self.make(*layout, *room)
         fields.room, fields.owner = room, None

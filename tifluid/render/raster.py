@@ -132,14 +132,12 @@ def transform(u: ti.template(), p):
 FLAT, GOURAUD, PHONG = 0, 1, 2
 
 
-VisibilityBuffer = ti.types.ndarray(dtype=ti.u64, ndim=1)   # one word per ssaa sample, row by row
-
-
 @ti.data_oriented
 class _Buffers:
-    """The fields the Renderers of one image size share, in one SNodeTree: each frame's scratch. The
-    visibility buffer is each Renderer's own (`triangle_ids` reads its last frame), a kernel argument.
-    Replaced as a whole when a bigger mesh comes (the kernels then compile again, once)."""
+    """The fields the Renderers of one image size share, in one SNodeTree: each frame's scratch and
+    the visibility buffer of the last frame drawn (a Renderer whose frame it held keeps a copy when
+    another draws: `Renderer.triangle_ids`). Replaced as a whole when a bigger mesh comes (the
+    kernels then compile again, once)."""
 
     def __init__(self, width, height, ssaa, max_vertices, max_triangles):
         self.width, self.height, self.ssaa = width, height, ssaa
@@ -155,12 +153,15 @@ class _Buffers:
         fb.dense(ti.i, max_triangles).place(self.tri)
         self.u = ti.field(ti.f32)
         fb.dense(ti.i, N_UNIFORMS).place(self.u)
+        self.vbuf = ti.field(ti.u64)                 # visibility buffer, one word per ssaa sample
+        fb.dense(ti.ij, (height * ssaa, width * ssaa)).place(self.vbuf)
         self.tree = fb.finalize()
+        self.vbuf.to_numpy()  # its copy kernel compiles with the set, not at the first hand-over (Renderer._keep)
 
     @ti.kernel
     def vertex_stage(self, verts: ti.types.ndarray(dtype=ti.f32, ndim=1),
                      faces: ti.types.ndarray(dtype=ti.i32, ndim=1),
-                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1), vbuf: VisibilityBuffer,
+                     uniforms: ti.types.ndarray(dtype=ti.f32, ndim=1),
                      gouraud: ti.template()):
         """`verts` (N, 3) and `faces` (F, 3) come flattened: 1-D indexing is much cheaper in Taichi.
         `gouraud` (like shade's mode, wire and walls) is a compile-time choice: each kernel compiles
@@ -205,11 +206,11 @@ class _Buffers:
             if ti.static(gouraud):
                 self.vcol[v] = lit(vec3_at(self.u, U_ALBEDO), n, vec3_at(self.u, U_LIGHT),
                                    vec3_at(self.u, U_HALF))
-        for k in range(self.height * self.ssaa * self.width * self.ssaa):
-            vbuf[k] = ti.u64(EMPTY)
+        for y, x in self.vbuf:
+            self.vbuf[y, x] = ti.u64(EMPTY)
 
     @ti.kernel
-    def cover(self, vbuf: VisibilityBuffer, n_faces: ti.i32):
+    def cover(self, n_faces: ti.i32):
         w_max = self.width * self.ssaa - 1
         h_max = self.height * self.ssaa - 1
         for f in range(n_faces):
@@ -237,24 +238,19 @@ class _Buffers:
                         if w0 >= 0 and w1 >= 0 and w2 >= 0:
                             # 1/w is affine in screen space, so plain barycentrics interpolate it.
                             inv_w = (ti.f32(w0) * iw[0] + ti.f32(w1) * iw[1] + ti.f32(w2) * iw[2]) * inv_area
-                            ti.atomic_min(vbuf[self.at(x, y)], depth_key(inv_w, f))
+                            ti.atomic_min(self.vbuf[y, x], depth_key(inv_w, f))
                         # Edge functions are linear in x: step by d/dx times one pixel.
                         w0 += (c[1] - b[1]) * ONE
                         w1 += (a[1] - c[1]) * ONE
                         w2 += (b[1] - a[1]) * ONE
 
     @ti.func
-    def at(self, px, py):
-        """Where ssaa sample (px, py) is in a visibility buffer: a flat index, the row length a constant."""
-        return py * (self.width * self.ssaa) + px
-
-    @ti.func
-    def sample(self, vbuf: ti.template(), px, py, mode: ti.template(), wire: ti.template(), walls: ti.template()):
+    def sample(self, px, py, mode: ti.template(), wire: ti.template(), walls: ti.template()):
         """Linear colour of the ssaa sample at pixel (px, py) of the visibility buffer, or of a wall in
         front of it (the sample's word is then cleared: `triangle_ids` reports what is visible)."""
         s = ti.static(self.ssaa)
         colour = ti.math.vec3(0.0)
-        key = vbuf[self.at(px, py)]
+        key = self.vbuf[py, px]
         covered = key != ti.u64(EMPTY)
         f = ti.i32(key & ti.u64(0xFFFFFFFF))
         i, j, k = 0, 0, 0
@@ -281,7 +277,7 @@ class _Buffers:
                 n = walls_render.normal_of(self.u, U_WALLS, wall.k)
                 diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
                 colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
-                vbuf[self.at(px, py)] = ti.u64(EMPTY)
+                self.vbuf[py, px] = ti.u64(EMPTY)
                 on_wall = True
         if not covered and not on_wall:
             colour = ti.math.mix(vec3_at(self.u, U_BG_TOP), vec3_at(self.u, U_BG_BOTTOM),
@@ -306,7 +302,7 @@ class _Buffers:
 
     @ti.kernel
     def shade(self, out: ti.types.ndarray(dtype=ti.u8, ndim=1), lut: ti.types.ndarray(dtype=ti.i32, ndim=1),
-              vbuf: VisibilityBuffer, mode: ti.template(), wire: ti.template(), walls: ti.template()):
+              mode: ti.template(), wire: ti.template(), walls: ti.template()):
         """`out`: the (H, W, 3) image, flattened (1-D indexing is much cheaper in Taichi); `lut`: linear
         light to sRGB bytes (an argument, not a field: no upload kernel to compile)."""
         s = ti.static(self.ssaa)
@@ -316,7 +312,7 @@ class _Buffers:
             y, x = pixel // self.width, pixel % self.width
             c = ti.math.vec3(0.0)
             for sy, sx in ti.ndrange(s, s):
-                c += self.sample(vbuf, x * s + sx, y * s + sy, mode, wire, walls)
+                c += self.sample(x * s + sx, y * s + sy, mode, wire, walls)
             # Box filter in linear light, then gamma through the table.
             q = ti.math.clamp(c * (1.0 / (s * s)), 0.0, 1.0) * (LUT_SIZE - 1) + 0.5
             for ch in ti.static(range(3)):
@@ -359,7 +355,8 @@ class Renderer:
         self._layout, self._room = (self.width, self.height, self.ssaa), (max_vertices, max_triangles)
         with _BUFFERS.lock:  # _buf: the shared buffers its last frame used
             self._buf = _BUFFERS.share(self._layout, self._room)
-        self._vbuf = ti.ndarray(ti.u64, self.height * self.ssaa * self.width * self.ssaa)  # None: closed
+        self._open = True
+        self._kept = None        # its last frame's visibility buffer, once another Renderer drew in the buffers
         self._glass = None       # the ray tracer, made on the first glass frame
         self._last = "raster"    # which one drew the last frame (for triangle_ids)
 
@@ -379,7 +376,7 @@ class Renderer:
         `tifluid.render.glass.Glass.render`) and ignored by the other shadings; glass ignores wireframe,
         background and colour. walls: (point, normal) pairs, each drawn as a checkered square
         `wall_size` droplet radii from its centre to a side, under the drop (`tifluid.render.walls`)."""
-        if self._vbuf is None:
+        if not self._open:
             raise BadInput("renderer: already closed")
         if shading not in SHADINGS:
             raise BadInput(f"shading: expected one of {', '.join(SHADINGS)}, got {shading!r}")
@@ -414,9 +411,11 @@ class Renderer:
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)
         with _BUFFERS.lock:     # the buffers are the other Renderers' too: one frame at a time
             b = self._buf = _BUFFERS.share(self._layout, self._room)
-            b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, self._vbuf, mode == GOURAUD)
-            b.cover(self._vbuf, len(f))
-            b.shade(image.reshape(-1), _LUT, self._vbuf, mode, bool(wireframe), len(squares) > 0)  # into image
+            _BUFFERS.claim(b, self, Renderer._keep)
+            self._kept = None
+            b.vertex_stage(v.reshape(-1), f.reshape(-1), uniforms, mode == GOURAUD)
+            b.cover(len(f))
+            b.shade(image.reshape(-1), _LUT, mode, bool(wireframe), len(squares) > 0)  # into image
         self._last = "raster"
         return image
 
@@ -434,11 +433,13 @@ class Renderer:
     def triangle_ids(self) -> np.ndarray:
         """Visible triangle per ssaa sample of the last frame, int64 (H*ssaa, W*ssaa); -1 where empty.
         After a glass frame: the triangle each sample's primary ray hits first."""
-        if self._vbuf is None:
+        if not self._open:
             raise BadInput("renderer: already closed")
         if self._last == "glass":
             return self._glass.triangle_ids()
-        key = self._vbuf.to_numpy().reshape(self.height * self.ssaa, self.width * self.ssaa)
+        with _BUFFERS.lock:
+            key = self._kept if self._kept is not None else self._buf.vbuf.to_numpy()
+        key = key.reshape(self.height * self.ssaa, self.width * self.ssaa)
         ids = (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
         ids[key == np.uint64(EMPTY)] = -1
         return ids
@@ -446,10 +447,18 @@ class Renderer:
     def close(self):
         """Free the visibility buffer; the shared buffers, and their compiled kernels, stay for the
         other and the next Renderers of this size."""
-        self._vbuf = None
+        if self._open:
+            with _BUFFERS.lock:
+                _BUFFERS.release(self._buf, self)
+        self._open, self._kept = False, None
         if self._glass is not None:
             self._glass.close()
             self._glass = None
+
+    @staticmethod
+    def _keep(renderer, buffers) -> None:
+        """Another Renderer draws in the buffers: `renderer` keeps its last frame's visibility buffer."""
+        renderer._kept = buffers.vbuf.to_numpy()
 
     def __enter__(self):
         return self
