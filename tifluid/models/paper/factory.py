@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from tifluid.models.paper import constants as model
+import tifluid.models.paper.constants as model
 
 BARNES_HUT_FROM = 6000  # "auto" repulsion: Barnes-Hut from here (measured: 0.4x at 2562, 1.9x at 10242)
 PAIRS_PER_SECOND = 4e9  # the direct kernel on this project's 2-core machine, measured generously
