@@ -437,9 +437,13 @@ class Renderer:
             raise BadInput("renderer: already closed")
         if self._last == "glass":
             return self._glass.triangle_ids()
+        shape = (self.height * self.ssaa, self.width * self.ssaa)
         with _BUFFERS.lock:
-            key = self._kept if self._kept is not None else self._buf.vbuf.to_numpy()
-        key = key.reshape(self.height * self.ssaa, self.width * self.ssaa)
+            key = self._kept
+            if key is None:  # its frame is in the buffers, or it drew none (then nothing is visible)
+                owns = self._buf.owner is not None and self._buf.owner[0]() is self
+                key = self._buf.vbuf.to_numpy() if owns else np.full(shape, EMPTY, np.uint64)
+        key = key.reshape(shape)
         ids = (key & np.uint64(0xFFFFFFFF)).astype(np.int64)
         ids[key == np.uint64(EMPTY)] = -1
         return ids

@@ -74,12 +74,12 @@ def read(path, max_step: int | None = None) -> dict:
         bad("volumes", "positive droplet volumes")
     velocities = ck.get("velocities", np.zeros((len(vr), 3)))
     for key, a in ck.items():
-        if key.startswith(("state.", "driver.", "velocities")) and (a.dtype.kind not in "iufb" or not np.isfinite(a).all()):
+        if key.startswith(("state.", "driver.", "velocities", "previous")) and (a.dtype.kind not in "iufb" or not np.isfinite(a).all()):
             bad(key, "finite numbers")
     if velocities.shape != (len(vr), 3):
         bad("velocities", "one (3,) velocity per droplet")
     for key, shape in (("state.x", (n, 3)), ("state.v", (n, 3)), ("state.phi", (n,)), ("previous", (n, 3))):
-        if key in ck and (ck[key].shape != shape or not np.isfinite(ck[key]).all()):
+        if key in ck and ck[key].shape != shape:  # finite: checked above
             bad(key, f"{shape} finite values")
     for key in ck:
         if key.startswith("state.extra.") and (ck[key].ndim == 0 or len(ck[key]) != n):
