@@ -80,9 +80,12 @@ def lines(result: dict) -> list:
                      f"{m['seconds']:.2f} s, {m['steps']} steps, {m['status']}"))
     if "sweep" in result:
         w = result["sweep"]
-        rows.append((f"`tifluid sweep sweep-wetting` ({w['points']} points), 2 local Dask workers vs `--workers 1`",
-                     f"{w['speedup']:.2f}x ({w['serial_s']:.1f} s vs {w['parallel_s']:.1f} s of points; the cluster's "
-                     f"start {w['cluster_start_s']:.1f} s apart); overhead per point on the cluster "
+        rows.append((f"`tifluid sweep sweep-wetting` ({w['points']} points), 2 local Dask workers vs `--workers 1`, "
+                     f"{len(w['speedups'])} pairs, each sweep in a fresh process",
+                     f"{w['speedup']:.2f}x, the median ({', '.join(f'{r:.2f}' for r in sorted(w['speedups']))}; "
+                     f"{w['serial_s']:.1f} s vs {w['parallel_s']:.1f} s of points, each process's start-up and the "
+                     f"cluster's, {w['cluster_start_s']:.1f} s, apart); overhead per point on the cluster "
                      f"{w['cluster_overhead_per_point_s']:.2f} s (target ≤ {w['overhead_target_s']:g} s), "
-                     f"{w['overhead_per_point_s']:.2f} s in-process"))
+                     f"{w['overhead_per_point_s']:.2f} s in-process; this machine's own ceiling, two processes of "
+                     f"a memory-bound numpy loop against one after the other: {w['machine_ceiling']:.2f}x"))
     return rows

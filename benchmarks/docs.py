@@ -7,6 +7,8 @@ preset's first and last frames, as `tifluid run presets/paper.toml` renders them
 contact sheet per physics group (`tension.png`, `walls.png`, `liquid.png`: see PHYSICS); then
 prints the README's shape table (Markdown) on stdout. `tests/test_readme.py` reruns that table.
 `python -m tifluid_bench.docs --table` prints the table alone (no pictures: a few seconds).
+`python -m tifluid_bench.docs --sweeps` runs each sweep of SWEEPS as `tifluid sweep NAME` on 2
+local workers (about 10 min in all) and copies its own `sweep.png` into docs/ as `NAME.png`.
 
 Every picture comes from the preset's own settings (its camera, shading and colours); only the
 size of a contact sheet's tile and the liquid's `run.duration` (the moment shown) are set here.
@@ -42,6 +44,7 @@ PHYSICS = {
                    ("pinch", 0.015)],  # end bulbs, necks thinning (they break at about 20 ms)
 }
 PICTURES = ("paper-first.png", "paper-last.png", "glass.png", "presets.png", *PHYSICS)  # what main writes
+SWEEPS = ("sweep-rayleigh", "sweep-wetting", "sweep-topology")  # --sweeps: each one's sweep.png as NAME.png
 TILE = 200  # pixels, each side
 TABLE_HEAD = "| preset | steps | pole ratio | axis ratio | sphericity | radius dev. | V/V0 |"
 
@@ -162,8 +165,27 @@ def main(out: Path = Path("docs")) -> str:
     return shape_table(rows)
 
 
+def sweep_pictures(out: Path = Path("docs")) -> None:
+    """Each of SWEEPS run by `tifluid sweep` (2 local workers, a fresh process), its sweep.png
+    copied to out/NAME.png; its wall time on stderr."""
+    import shutil
+    import subprocess
+    import tempfile
+    import time
+
+    for name in SWEEPS:
+        with tempfile.TemporaryDirectory(prefix="tifluid-docs-") as tmp:
+            t = time.perf_counter()
+            subprocess.run([sys.executable, "-m", "tifluid", "sweep", name, "--out", f"{tmp}/{name}", "--workers", "2",
+                            "--quiet"], check=True, stdout=subprocess.DEVNULL)
+            print(f"{name}: {time.perf_counter() - t:.0f} s", file=sys.stderr)
+            shutil.copyfile(f"{tmp}/{name}/sweep.png", out / f"{name}.png")
+
+
 if __name__ == "__main__":
     if sys.argv[1:] == ["--table"]:
         print(table())
+    elif sys.argv[1:2] == ["--sweeps"]:
+        sweep_pictures(Path(sys.argv[2]) if len(sys.argv) > 2 else Path("docs"))
     else:
         print(main(Path(sys.argv[1]) if len(sys.argv) > 1 else Path("docs")))

@@ -37,7 +37,7 @@ HEAVY = ("taichi", "manifold3d", "gpytoolbox", "matplotlib",
          "trimesh",  # 0.4-0.6 s (1.3-2 s alone): only mesh files need it, generated meshes don't
          "scipy",  # 0.35 s on top of numpy (scipy.sparse 0.14, scipy.spatial 0.11, scipy.linalg, .special):
                    # `tifluid presets` and the paper's run never need it
-         "distributed", "threadpoolctl", "bokeh",  # Dask's engine: about 1 s; only `tifluid sweep` runs it
+         "dask", "distributed", "threadpoolctl", "bokeh",  # Dask's engine: about 1 s (dask alone 0.13 s); only `tifluid sweep` runs it
          )
 # The one import made late on purpose: the command's entry point installs its SIGINT/SIGTERM
 # handlers first, then imports the CLI (about 1 s), so an interrupt during it is one line, exit 130.

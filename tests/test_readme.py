@@ -70,12 +70,17 @@ def test_the_prose_claims_match_the_table():
 
 
 def test_the_pictures_are_those_the_docs_command_writes():
+    import imageio.v3 as iio
+
     shown = set(re.findall(r"\]\(docs/([^)]+)\)", README))
-    assert shown == set(docs.PICTURES)
+    sweeps = {f"{name}.png" for name in docs.SWEEPS}
+    assert shown == set(docs.PICTURES) | sweeps
+    for name in sweeps:
+        assert iio.imread(ROOT / "docs" / name).shape[:2] == (400, 600), name  # sweep.png, as `tifluid sweep` writes it
+    shown -= sweeps
     paper = presets.load("paper")
     columns = {"presets.png": len(docs.SHOWN)} | {k: min(len(v), 4) for k, v in docs.PHYSICS.items()}
     tiles = {"presets.png": len(docs.SHOWN)} | {k: len(v) for k, v in docs.PHYSICS.items()}
-    import imageio.v3 as iio
 
     for name in shown:
         image = iio.imread(ROOT / "docs" / name)

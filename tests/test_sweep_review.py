@@ -193,16 +193,21 @@ def test_plot_sort_ignores_the_theory_on_ties():
     assert png[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def test_bench_heads_with_the_clusters_overhead(monkeypatch):
+def test_bench_heads_with_the_clusters_overhead_and_takes_the_median_pair(monkeypatch):
+    serial = iter([8.0, 6.0, 10.0])  # against 4 s on the cluster each time: 2x, 1.5x, 2.5x
+
     def timings(sweep, out, workers):
-        return {"points_wall_s": 8.0 / workers, "cluster_start_s": 0.0 if workers == 1 else 2.0,
+        return {"points_wall_s": next(serial) if workers == 1 else 4.0, "cluster_start_s": 0.0 if workers == 1 else 2.0,
                 "overhead_per_point_s": 0.1 if workers == 1 else 0.3}
 
     monkeypatch.setattr(bench, "timings", timings)
+    monkeypatch.setattr(bench, "machine_ceiling", lambda workers: 1.6)
     got = bench.speedup("sweep-wetting", 2)
     assert next(iter(got)) == "cluster_overhead_per_point_s" and got["cluster_overhead_per_point_s"] == 0.3
+    assert got["machine_ceiling"] == 1.6
     assert got["overhead_per_point_s"] == 0.1 and got["overhead_target_s"] == 0.5
-    assert got["speedup"] == 2.0 and got["cluster_start_s"] == 2.0 and got["points"] == 8
+    assert got["speedup"] == 2.0 and got["speedups"] == [2.0, 1.5, 2.5] and got["serial_s"] == 8.0
+    assert got["cluster_start_s"] == 2.0 and got["points"] == 8
 
 
 def test_the_bench_refuses_a_sweep_whose_points_did_not_all_finish(tmp_path, monkeypatch):
@@ -223,3 +228,20 @@ def test_folder_names_tell_keys_with_one_last_part_apart():
     assert points.folder_name(1, {"walls.0.point": 1, "droplets.0.point": 2}, 5) == \
         "001-walls.0.point=1,droplets.0.point=2"
     assert points.folder_name(2, {"walls.0.contact_angle": 20.0}, 5) == "002-contact_angle=20"
+
+
+def test_plot_series_draws_one_line_per_value_of_its_key():
+    rows = [{"kind": k, "n": n, "e_error": e} for k, n, e in
+            (("ico", 42, 0.02), ("uv", 80, 0.05), ("ico", 162, 0.005), ("uv", 288, 0.01), ("ico", 642, None))]
+    plot = {"x": "n", "y": "e.error", "theory": None, "log_x": True, "log_y": True, "series": "kind"}
+    lines = outputs.plot_figure(rows, plot, "series").axes[0].get_lines()
+    assert [line.get_label() for line in lines] == ["kind = ico", "kind = uv"]
+    assert [list(line.get_xdata()) for line in lines] == [[42, 162], [80, 288]]  # sorted, the unmeasured left out
+    assert list(lines[0].get_ydata()) == [0.02, 0.005]
+
+
+def test_plot_ticks_an_integer_key_at_integers_only():
+    rows = [{"l": l, "T": 1.0 / l} for l in (2, 3, 4, 5)]
+    ticks = outputs.plot_figure(rows, {"x": "l", "y": "T", "theory": None, "log_x": False, "log_y": True},
+                                "ticks").axes[0].get_xticks()
+    assert len(ticks) and all(float(t).is_integer() for t in ticks)

@@ -44,6 +44,13 @@ def metrics(out: Path) -> dict:
     return {p.parent.name: p.read_bytes() for p in sorted((out / "points").glob("*/metrics.csv"))}
 
 
+def warmed(out: Path) -> bool:
+    """Every point ran after its process's start-up (the sweep's warm-up took the import_s that a
+    process's first run records), and the warm-up left nothing in the folder."""
+    records = [json.loads(p.read_text()) for p in sorted((out / "points").glob("*/run.json"))]
+    return bool(records) and all(r["timings"].get("import_s") is None for r in records) and not list(out.glob("tifluid-warm-*"))
+
+
 def threads(out: Path) -> list:
     """Each point's Taichi threads, as its run.json records them."""
     return [json.loads(p.read_text())["threads"] for p in sorted((out / "points").glob("*/run.json"))]
@@ -73,7 +80,7 @@ def test_in_process_rows_measure_each_run_folder(here):
         assert float(row["final.sphericity"]) == float(last["sphericity"]) and int(row["steps"]) == 5
     record = json.loads((out / "sweep.json").read_text())
     assert record["status"] == "done" and record["threads_per_point"] == 1 and len(record["rows"]) == 2
-    assert threads(out) == [1, 1]
+    assert threads(out) == [1, 1] and warmed(out)
     assert (out / "sweep.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert "data:image/png;base64," in (out / "sweep.html").read_text()
 
@@ -84,7 +91,7 @@ def test_local_cluster_gives_the_same_metrics(here, tmp_path):
     assert result.record["scheduler"].startswith("tcp://127.0.0.1:")
     assert all(r["worker"].startswith("tcp://127.0.0.1:") for r in result.rows)
     assert metrics(tmp_path / "cluster") == metrics(here / "here") and len(metrics(here / "here")) == 2
-    assert threads(tmp_path / "cluster") == [1, 1] and result.record["workers"] == 2
+    assert threads(tmp_path / "cluster") == [1, 1] and result.record["workers"] == 2 and warmed(tmp_path / "cluster")
 
 
 def test_remote_scheduler_and_worker_give_the_same_metrics(here, tmp_path):
@@ -150,3 +157,33 @@ def test_sigint_stops_the_cluster_sweep_then_resume_finishes_it(tmp_path):
     assert all(final[name] == data for name, data in first.items() if name in {r["folder"] for r in skipped})
     for a, b in ((0, 3), (1, 4), (2, 5)):  # the same point twice: the same bytes
         assert final[record["rows"][a]["folder"]] == final[record["rows"][b]["folder"]]
+
+
+def test_a_lost_workers_point_is_run_again(tmp_path):
+    """A worker process killed while it runs a point (its nanny starts a new one): Dask runs the
+    point again, and the sweep ends with every point done, the same bytes as a point never lost."""
+    import threading
+
+    from distributed import Client, LocalCluster
+
+    path = sweep_file(tmp_path, steps=60, levels=(3, 3))
+    with LocalCluster(n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None,
+                      env={"OMP_NUM_THREADS": "1"}) as cluster, Client(cluster) as client:
+        ended = {}
+        sweeping = threading.Thread(target=lambda: ended.update(result=main.sweep(
+            path, tmp_path / "out", scheduler=cluster.scheduler_address, progress=False)))
+        sweeping.start()
+        deadline = time.monotonic() + 240
+        while not any(client.processing().values()):
+            assert time.monotonic() < deadline and sweeping.is_alive(), "no point started"
+            time.sleep(0.05)
+        busy = next(address for address, keys in client.processing().items() if keys)
+        killed = next(n.process.pid for n in cluster.workers.values() if n.worker_address == busy)
+        os.kill(killed, signal.SIGKILL)
+        sweeping.join(timeout=300)
+        assert not sweeping.is_alive()
+    rows = ended["result"].rows
+    assert [r["status"] for r in rows] == ["done", "done"], [r["message"] for r in rows]
+    assert busy not in {r["worker"] for r in rows}  # the point that was on the killed worker ran elsewhere
+    first, second = metrics(tmp_path / "out").values()
+    assert first == second  # the point run again gives the bytes of the one never lost

@@ -23,6 +23,8 @@ BAD = {
     "wall index": ('[sweep.grid]\n"walls.0.contact_angle" = [30.0]\n', "N below 0"),
     "threads varied": ('[sweep.grid]\n"run.threads" = [1, 2]\n', "'run.threads': cannot be varied"),
     "arch varied": ('[[sweep.cases]]\n"run.arch" = "cpu"\n', "'run.arch': cannot be varied"),
+    "plot series not varied": ('[sweep.grid]\n"mesh.level" = [1, 2]\n[sweep.plot]\ny = "vertices"\nseries = "mesh.kind"\n',
+                               "series: expected a varied key (mesh.level), got 'mesh.kind'"),
 }
 HEAD = '[sweep]\npreset = "tension-paper"\nmeasures = ["vertices"]\n'
 

@@ -3,6 +3,7 @@ and on a LocalCluster of `workers`, the cluster's start-up counted apart."""
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -12,22 +13,45 @@ from tifluid.core.errors import TifluidError
 from tifluid.sweeps import spec
 
 OVERHEAD_TARGET_S = 0.5  # the issue's bound on the cluster run's overhead per point
+# the machine's own ceiling for two processes: one memory-bound numpy loop, alone and two at once
+CEILING_LOOP = ("import time, numpy as np\na = np.random.default_rng(0).random(4_000_000)\nt = time.perf_counter()\n"
+                "for _ in range(40):\n    np.sort(a[::3]); (a * 1.0001 + 2.0).sum()\nprint(time.perf_counter() - t)")
 
 
-def speedup(sweep: str = "sweep-wetting", workers: int = 2) -> dict:
+def speedup(sweep: str = "sweep-wetting", workers: int = 2, repeats: int = 3) -> dict:
     """The headline first: "cluster_overhead_per_point_s" (the cluster run's wall time × its
     workers less the points' own times, over the points: a worker left idle counts too; sweep.json's
     overhead_per_point_s) against "overhead_target_s"; then "speedup" (the points' wall time,
-    sweep.json's points_wall_s, in this process over on the cluster), "serial_s", "parallel_s",
-    "cluster_start_s", "overhead_per_point_s" (the same overhead in this process) and "points"."""
+    sweep.json's points_wall_s, in this process over on the cluster: the median of `repeats` pairs
+    run one after the other, "speedups" each pair's), "serial_s", "parallel_s" (the median pair's),
+    "cluster_start_s" (its start and warm-up), "overhead_per_point_s" (the same overhead in this
+    process), "points", and "machine_ceiling" (`machine_ceiling`: what this machine gives two
+    processes of plain numpy at best)."""
+    pairs = []
     with tempfile.TemporaryDirectory(prefix="tifluid-sweep-bench-") as tmp:
-        serial = timings(sweep, Path(tmp) / "serial", 1)
-        parallel = timings(sweep, Path(tmp) / "parallel", workers)
+        for k in range(repeats):
+            serial = timings(sweep, Path(tmp) / f"serial{k}", 1)
+            parallel = timings(sweep, Path(tmp) / f"parallel{k}", workers)
+            pairs.append((serial["points_wall_s"] / parallel["points_wall_s"], serial, parallel))
+    ratio, serial, parallel = sorted(pairs, key=lambda p: p[0])[len(pairs) // 2]
     return {"cluster_overhead_per_point_s": parallel["overhead_per_point_s"], "overhead_target_s": OVERHEAD_TARGET_S,
-            "speedup": serial["points_wall_s"] / parallel["points_wall_s"],
+            "speedup": ratio, "speedups": [p[0] for p in pairs],
             "serial_s": serial["points_wall_s"], "parallel_s": parallel["points_wall_s"],
             "cluster_start_s": parallel["cluster_start_s"], "overhead_per_point_s": serial["overhead_per_point_s"],
-            "points": len(spec.load(sweep).points)}
+            "points": len(spec.load(sweep).points), "machine_ceiling": machine_ceiling(workers)}
+
+
+def machine_ceiling(workers: int = 2) -> float:
+    """How much faster `workers` copies of a memory-bound numpy loop (CEILING_LOOP, one BLAS
+    thread each) finish than one after another: this machine's own ceiling for a sweep's speed-up."""
+    env = dict(os.environ, **{name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")})
+
+    def start():
+        return subprocess.Popen([sys.executable, "-c", CEILING_LOOP], stdout=subprocess.PIPE, text=True, env=env)
+
+    alone = float(start().communicate()[0])
+    together = [start() for _ in range(workers)]
+    return workers * alone / max(float(p.communicate()[0]) for p in together)
 
 
 def timings(sweep: str, out: Path, workers: int) -> dict:

@@ -6,6 +6,9 @@
 - a LocalCluster: `workers` processes on 127.0.0.1 (scheduler, workers and dashboard), one point
   at a time each (nthreads = 1), each process's BLAS threads set before it imports numpy
   (OMP/OPENBLAS/MKL_NUM_THREADS) and its Taichi threads by the point's run.threads;
+- in this process and in each worker of the local cluster, the first point runs one step into a
+  scratch folder before the points start (`warm_up`: imports, Taichi, the model's kernels),
+  counted with the cluster's start (`start_s`), so that no point's time holds a process's start;
 - `scheduler`: an existing cluster at that address (reached within CONNECT_S, else BadInput);
   its worker threads when reached are the engine's `workers` (for the overhead per point).
 
@@ -19,6 +22,7 @@ started; it never stops workers it did not start.
 """
 from __future__ import annotations
 
+import io
 import logging
 import os
 import shutil
@@ -27,7 +31,7 @@ import socket
 import tempfile
 import threading
 import time
-from contextlib import contextmanager, suppress
+from contextlib import contextmanager, redirect_stderr, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,7 +41,13 @@ from tifluid.sim import signals
 
 CONNECT_S = 10.0
 START_S = 120.0  # the local cluster's workers are up within this, or the sweep ends (TimeoutError)
+WARM_PREFIX = "tifluid-warm-"  # warm_up's scratch folder (inside --out in this process)
 GRACE_S = 0.6  # a closing cluster's busy workers get this long before they are killed
+# Dask's own sampling, off or slowed on the local cluster (every core runs a point): a worker's
+# statistical profiler takes the GIL every 10 ms and its GIL monitor every 1 ms from the one
+# thread that runs the point, and each nanny reads its worker's memory every 100 ms
+QUIET_WORKERS = {"distributed.worker.profile.enabled": False, "distributed.admin.system-monitor.gil.enabled": False,
+                 "distributed.admin.system-monitor.interval": "2s", "distributed.worker.memory.monitor-interval": "1s"}
 BLAS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "NUMEXPR_NUM_THREADS")
 
 
@@ -100,6 +110,24 @@ def run_point(job: Job, folder: str | None = None) -> dict:
     return result
 
 
+def warm_up(job: Job, parent: str | None = None) -> None:
+    """Run `job`'s point for one step into a scratch folder (under `parent`, else the system's
+    temporary folder) that is then removed: a process's start-up (imports, Taichi started with the
+    points' arch and threads, the model's kernels compiled or loaded from Taichi's cache), paid
+    once per process. A point that fails here fails again, with its message, when it runs."""
+    scratch = Path(tempfile.mkdtemp(prefix=WARM_PREFIX, dir=parent))
+    try:
+        data = presets.merge(job.data, {"run": {"max_steps": 1}, "output": {"frames": False, "video": False,
+                                                                             "gif": False}})
+        with redirect_stderr(io.StringIO()):  # its "not converged within 1 step" is not the sweep's to say
+            ran = run_point(Job(job.index, job.folder, data, job.source, job.base_dir, job.threads),
+                            str(scratch / "run"))
+        if ran["status"] == "interrupted":  # SIGINT while warming (the run took it): the sweep stops
+            raise KeyboardInterrupt
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
 def blas_env(threads: int) -> dict:
     return {name: str(threads) for name in BLAS}
 
@@ -133,21 +161,34 @@ class Engine:
             self.address = self.scheduler
             self.workers = max(1, sum(self.client.nthreads().values()))  # the points it runs at once
         else:
+            import dask
             from distributed import LocalCluster
 
             # no workers until the cluster is ours to close: a Ctrl-C while they start is then
             # a KeyboardInterrupt that close() follows by stopping every worker already spawned
-            self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
-                                        host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                                        silence_logs=logging.ERROR, env=blas_env(self.threads))
-            self.client = Client(self.cluster, set_as_default=False)
-            self.cluster.scale(self.workers)
-            self.client.wait_for_workers(self.workers, timeout=START_S)
+            with dask.config.set(QUIET_WORKERS):  # the nannies hand this config to the worker processes they start
+                self.cluster = LocalCluster(n_workers=0, threads_per_worker=1, processes=True,
+                                            host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                                            silence_logs=logging.ERROR, env=blas_env(self.threads))
+                self.client = Client(self.cluster, set_as_default=False)
+                self.cluster.scale(self.workers)
+                self.client.wait_for_workers(self.workers, timeout=START_S)
             self.address = self.cluster.scheduler_address
             self.dashboard = self.cluster.dashboard_link
             self.say(f"tifluid: sweep: local cluster of {self.workers} workers at {self.address}; dashboard: "
                      f"{self.dashboard}" + ("" if has_bokeh() else " (its pages need bokeh: pip install bokeh)"))
         self.start_s = time.perf_counter() - t
+
+    def warm(self, job: Job, here: Path) -> None:
+        """`warm_up` with `job` in this process (its scratch folder under `here`, inside --out) or
+        on each worker of the local cluster (a remote cluster's workers are not ours to warm),
+        counted in `start_s`: the points' own times then hold no process's start-up."""
+        t = time.perf_counter()
+        if self.in_process:
+            warm_up(job, str(here))
+        elif self.cluster is not None:
+            self.client.run(warm_up, job)
+        self.start_s += time.perf_counter() - t
 
     def run(self, jobs: list, points_dir: Path, on_result) -> None:
         """Run every job; on_result(result) on this thread as each ends (any order)."""

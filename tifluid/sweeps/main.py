@@ -52,7 +52,8 @@ def prepare(out: Path, sweep: spec.Sweep, resume: bool, overwrite: bool, clean: 
             raise BadInput(f"{out}: output folder is not empty; pass --overwrite to replace it or --resume to continue")
         if not clean:
             return
-        shutil.rmtree(out / "points", ignore_errors=True)
+        for leftover in (out / "points", *out.glob(engine.WARM_PREFIX + "*")):  # a warm-up a kill left behind too
+            shutil.rmtree(leftover, ignore_errors=True)
         for name in OWN_FILES:
             (out / name).unlink(missing_ok=True)
 
@@ -118,8 +119,7 @@ def _sweep(sw, out, eng, names, datas, resume, progress, started) -> Result:
         else:
             jobs.append(engine.Job(k, name, datas[k], f"{sw.source}: point {name}", sw.base_dir, eng.threads))
     fileio.write_json(out / "sweep.json", record | {"status": "running", "rows": rows})  # what --resume checks
-    bar = progress_bar(progress, len(jobs), desc="tifluid: sweep", unit="points")
-    point_s = 0.0
+    point_s, bar = 0.0, None
 
     def on_result(result: dict) -> None:
         nonlocal point_s
@@ -136,11 +136,16 @@ def _sweep(sw, out, eng, names, datas, resume, progress, started) -> Result:
 
     status, t = "done", time.perf_counter()
     try:
+        if jobs:  # each process's start-up, before the points' clock starts (counted as the cluster's start)
+            eng.warm(jobs[0], out)
+            record["timings"]["cluster_start_s"], t = eng.start_s, time.perf_counter()
+        bar = progress_bar(progress, len(jobs), desc="tifluid: sweep", unit="points")
         eng.run(jobs, points_dir, on_result)
     except KeyboardInterrupt:
         status = "interrupted"
     finally:
-        bar.close()
+        if bar is not None:
+            bar.close()
         wall = time.perf_counter() - t
         record["status"] = status
         record["timings"].update(points_wall_s=wall, points_own_s=point_s, total_s=time.perf_counter() - started,

@@ -42,39 +42,52 @@ def finite(value) -> bool:
 
 
 def plot_png(rows: list, plot: dict, title: str) -> bytes | None:
-    """The plot as PNG bytes: y over x for the points that have both, the theory's values as a
-    line through the same x; None without a [sweep.plot]."""
+    """The plot (plot_figure) as PNG bytes; None without a [sweep.plot]."""
     if not plot:
         return None
     from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    buf = io.BytesIO()
+    FigureCanvasAgg(plot_figure(rows, plot, title)).print_png(buf)
+    return buf.getvalue()
+
+
+def plot_figure(rows: list, plot: dict, title: str):
+    """A matplotlib Figure: y over x for the points that have both (one labelled series of points
+    and lines per value of plot["series"], if it names a key), the theory's values as a line
+    through the same x."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import MaxNLocator
 
     fig = Figure(figsize=(6.0, 4.0), dpi=100)
-    canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    x, y, theory = plot["x"], plot["y"], plot.get("theory")
-    y_measure = y[:-len(".error")] if y.endswith(".error") else y
-    column = f"{y_measure}_error" if y.endswith(".error") else y
-    good = sorted((r[x], r[column]) for r in rows if finite(r.get(x)) and finite(r.get(column)))
-    if theory and not y.endswith(".error"):
+    x, y, theory, series = plot["x"], plot["y"], plot.get("theory"), plot.get("series")
+    error = y.endswith(".error")
+    column = f"{y[:-len('.error')]}_error" if error else y
+    if theory and not error:
         line = sorted((r[x], r[theory]) for r in rows if finite(r.get(x)) and finite(r.get(theory)))
         if line:
             ax.plot(*zip(*line), color="0.3", linewidth=1.4, label=f"theory: {theory}")
-    if good:
-        ax.plot([g[0] for g in good], [abs(g[1]) if y.endswith(".error") and plot["log_y"] else g[1] for g in good],
-                "o", color="tab:blue", label=f"measured: {y}")
+    groups: dict = {}
+    for r in rows:
+        if finite(r.get(x)) and finite(r.get(column)):
+            groups.setdefault(cell(r.get(series)) if series else "", []).append((r[x], r[column]))
+    for name, good in groups.items():
+        good.sort()
+        ys = [abs(g[1]) if error and plot["log_y"] else g[1] for g in good]
+        ax.plot([g[0] for g in good], ys, "o-" if series else "o", label=f"{series} = {name}" if series else f"measured: {y}")
     ax.set_xscale("log" if plot["log_x"] else "linear")
     ax.set_yscale("log" if plot["log_y"] else "linear")
+    if not plot["log_x"] and rows and all(isinstance(r.get(x), int) and not isinstance(r.get(x), bool) for r in rows):
+        ax.xaxis.set_major_locator(MaxNLocator(integer=True))  # a mode, a level: no tick between two
     ax.set_xlabel(x)
-    ax.set_ylabel(f"|{y}|" if y.endswith(".error") and plot["log_y"] else y)
+    ax.set_ylabel(f"|{y}|" if error and plot["log_y"] else y)
     ax.set_title(title)
     ax.grid(True, alpha=0.3)
-    if good:
+    if groups:
         ax.legend(fontsize=8)
     fig.tight_layout()
-    buf = io.BytesIO()
-    canvas.print_png(buf)
-    return buf.getvalue()
+    return fig
 
 
 def html_text(title: str, description: str, rows: list, columns: list, png: bytes | None) -> str:

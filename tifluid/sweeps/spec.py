@@ -37,7 +37,7 @@ from tifluid.sweeps import points as expand
 MAX_POINTS = 10_000
 WHERE = ("source", "base_dir", "preset")  # a Sweep's paths: not what it runs
 SWEEP_KEYS = ("preset", "measures", "set", "grid", "zip", "cases", "plot", "frames", "threads")
-PLOT_KEYS = ("x", "y", "theory", "log_x", "log_y")
+PLOT_KEYS = ("x", "y", "theory", "log_x", "log_y", "series")
 ENTRIES = {"walls": Wall, "droplets": Droplet}  # the schema of an entry of each of presets.LISTS
 THREADS = 1  # every point's Taichi and BLAS threads, whatever runs it, unless [sweep] threads says
 
@@ -215,7 +215,11 @@ def check_plot(plot, chosen: list, keys: list, source: str) -> dict:
     for key in ("log_x", "log_y"):
         if not isinstance(plot.get(key, False), bool):
             raise BadInput(f"{where} {key}: expected true or false, got {presets.shown(plot[key])}")
-    return {"x": x, "y": y, "theory": theory, "log_x": plot.get("log_x", False), "log_y": plot.get("log_y", False)}
+    series = plot.get("series")
+    if series is not None and series not in keys:
+        raise BadInput(f"{where} series: expected a varied key ({', '.join(keys)}), got {series!r}")
+    return {"x": x, "y": y, "theory": theory, "log_x": plot.get("log_x", False), "log_y": plot.get("log_y", False),
+            "series": series}
 
 
 ONCE_PER_PROCESS = ("run.arch", "run.threads")  # Taichi's, fixed when a process first starts it
