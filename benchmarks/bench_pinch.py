@@ -35,8 +35,10 @@ def growth_rate(around: int = 16, t_end: float = 4.5, kR: float = rp.FASTEST) ->
                 b0=b0, growth=b[-1] / b[0], steps=len(t) - 1, s_per_step=per_step)
 
 
-def oscillation(around: int = 16, t_end: float = 8.0, kR: float = 1.2) -> dict:
-    """ω of c + b₀·cos ωt fitted over t ≤ t_end on an 8λ capsule, against Rayleigh's."""
+def oscillation(around: int = 16, t_end: float = 4.5, kR: float = 1.2) -> dict:
+    """ω of c + b₀·cos ωt fitted over t ≤ t_end on an 8λ capsule, against Rayleigh's. t_end stops
+    short of the end bulbs' breakdown (at t ≈ 4.7 to 5 at 16 around): a fit that ran up to it took
+    its window's end from wherever that came, and moved by 3% with it (the same b(t) to 2.5e-5)."""
     t, b, per_step = rp.amplitude_history(kR, t_end, around=around, wavelengths=8, filter=FILTER)
     t, b = _sane(t, b)
     omega, b0, c = rp.fit_oscillation(t, b)
