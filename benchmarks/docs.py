@@ -15,7 +15,11 @@ size of a contact sheet's tile and the liquid's `run.duration` (the moment shown
 """
 from __future__ import annotations
 
+import shutil
+import subprocess
 import sys
+import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -168,11 +172,6 @@ def main(out: Path = Path("docs")) -> str:
 def sweep_pictures(out: Path = Path("docs")) -> None:
     """Each of SWEEPS run by `tifluid sweep` (2 local workers, a fresh process), its sweep.png
     copied to out/NAME.png; its wall time on stderr."""
-    import shutil
-    import subprocess
-    import tempfile
-    import time
-
     for name in SWEEPS:
         with tempfile.TemporaryDirectory(prefix="tifluid-docs-") as tmp:
             t = time.perf_counter()

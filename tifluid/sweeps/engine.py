@@ -32,7 +32,7 @@ import tempfile
 import threading
 import time
 from contextlib import contextmanager, redirect_stderr, suppress
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from tifluid.core.errors import BadInput
@@ -120,8 +120,7 @@ def warm_up(job: Job, parent: str | None = None) -> None:
         data = presets.merge(job.data, {"run": {"max_steps": 1}, "output": {"frames": False, "video": False,
                                                                              "gif": False}})
         with redirect_stderr(io.StringIO()):  # its "not converged within 1 step" is not the sweep's to say
-            ran = run_point(Job(job.index, job.folder, data, job.source, job.base_dir, job.threads),
-                            str(scratch / "run"))
+            ran = run_point(replace(job, data=data), str(scratch / "run"))
         if ran["status"] == "interrupted":  # SIGINT while warming (the run took it): the sweep stops
             raise KeyboardInterrupt
     finally:

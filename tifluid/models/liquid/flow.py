@@ -181,6 +181,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         self.velocities = np.array([d.velocity for d in scene.droplets], np.float64)
         self.dt = self._given_dt or self.capillary_dt() * self.cfl
         self._solved = None  # (x, φ, q) of the last DtN solve, which the next call may reuse
+        self._flowed = None  # (x, φ, (q, u)) of the last `flow`: a step, its energy check and the ceiling share it
         self._droplet = self.topology.droplet
         adj = vertex_adjacency(self.topology.n_vertices, self.topology.edges)
         self._neighbour_mean = sp.diags(1 / np.asarray(adj.sum(1)).ravel()) @ adj
@@ -202,6 +203,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
                           for d, (v0, v1) in enumerate(self.topology.vertex_ranges)])
         x, phi = held("solved_x", (n, 3)), held("solved_phi", (n,))
         self._solved = None if x is None or phi is None else (x, phi, self.dtn.q.copy())
+        self._flowed = None
         self._hold(state)
 
     def _hold(self, state) -> None:
@@ -242,14 +244,20 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         """(q, u) at the vertices, each droplet's translation exact: φ = U·x + φ' with U its
         `translation`, q = U·n + DtN(φ') and u = U + ∇_s φ' + DtN(φ') n. A rigid translation then
         moves every vertex at U on any mesh (through the BEM and the vertex-averaged gradients a
-        162-vertex drop's centre drifted 3.5% off its momentum)."""
+        162-vertex drop's centre drifted 3.5% off its momentum). The same x and φ again (a step's
+        energy check, the ceiling's next step) give back the last result."""
+        last = self._flowed
+        if last is not None and np.array_equal(last[0], x) and np.array_equal(last[1], phi):
+            return last[2]
         per_droplet, rest, gv = self.split_translation(x, phi)
         U = per_droplet[self._droplet]
         q_rest = self._solve(x, rest)
         n = gv / np.linalg.norm(gv, axis=1, keepdims=True)
         self.q_rest = q_rest  # the DtN's own solution: GMRES starts from it after a rebuild
         self.parts = (per_droplet, rest, q_rest, gv)  # the translations, φ' and DtN(φ') (kinetic_energies)
-        return q_rest + np.einsum("ij,ij->i", n, U), self.velocity(x, rest, q_rest) + U
+        out = q_rest + np.einsum("ij,ij->i", n, U), self.velocity(x, rest, q_rest) + U
+        self._flowed = (np.array(x, np.float64), np.array(phi, np.float64), out)
+        return out
 
     def split_translation(self, x, phi) -> tuple:
         """(each droplet's translation U, φ' = φ − U·x, ∇V at x)."""
@@ -405,6 +413,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
                            step)
         q = factor * self._solved[2]
         self._solved, self.dtn.q, self.q_rest = (np.array(x, np.float64), self.split_translation(x, scaled)[1], q), q.copy(), q
+        self._flowed = None  # its q_rest and parts were the unscaled φ's
         return scaled
 
     def kinetic_energies(self, x, phi) -> tuple:
@@ -509,5 +518,5 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
 
     def close(self) -> None:
         self.dtn = None
-        self._solved = None
+        self._solved = self._flowed = None
 
