@@ -25,6 +25,7 @@ CASES = {  # preset, the step to interrupt after, overrides, the events the run 
     "tension": ("tension-cube", 4, ["output.frame_every=2"], []),       # converges at step 11: μ, λ, the count
     "walls": ("hydrophilic", 6, ["mesh.vertices=300"], []),             # the volume origin on the wall
     "liquid": ("wobble", 7, ["mesh.subdivisions=2", "run.duration=0.15"], []),  # momenta, the DtN's lagged LU
+    "liquid on a wall": ("sessile-wobble", 7, ["mesh.vertices=150", "run.duration=0.06"], []),  # its mirror image
     "merge": ("merge", 8, ["mesh.subdivisions=2"], ["merge", "remesh", "remesh"]),   # at steps 1, 3 and 14
     "collide": ("collide", 36, ["mesh.subdivisions=2", "run.duration=0.16"],     # liquid: a merge at contact,
                 ["merge", "remesh", "remesh"]),                                   # step 30, remeshes at 42 and 48

@@ -44,7 +44,7 @@ def test_the_box_bridge_becomes_the_cylinder_of_its_volume(tmp_path):
 @pytest.mark.parametrize("sets, message", [
     (["walls.0.contact_angle=200"], "contact_angle: expected a number in [1, 179]"),
     (["walls.0.normal=[0,0,0]"], "normal: expected a non-zero vector"),
-    (["forces.model=\"liquid\""], "walls with a contact angle need"),
+    (["forces.model=\"paper\""], "walls with a contact angle need"),
     (["walls.3.point=[0,0,0]"], "so no wall 3"),
 ])
 def test_bad_walls_are_bad_input(sets, message, tmp_path, capsys):

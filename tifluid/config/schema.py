@@ -66,6 +66,8 @@ class Wall:
     point: list = spec([0.0, 0.0, 0.0], range=(-1e9, 1e9), doc="a point of the plane")
     normal: list = spec([0.0, 0.0, 1.0], range=(-1.0, 1.0), doc="its normal, into the liquid's side")
     contact_angle: float = spec(90.0, range=(1.0, 179.0), doc="Young's angle in degrees (water on glass ~25)")
+    contact_line: str = spec("free", choices=("free", "pinned"),
+                             doc="liquid: free, the line slides along the wall with the flow; pinned, it stays put")
 
 
 @dataclass

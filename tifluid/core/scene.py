@@ -32,6 +32,7 @@ class Wall:
     point: tuple
     normal: tuple                          # unit, pointing into the liquid's side
     contact_angle: float = 90.0
+    contact_line: str = "free"           # "pinned": a drop's contact line on it does not move (the liquid)
 
     def distance(self, x) -> np.ndarray:
         return (np.asarray(x) - self.point) @ np.asarray(self.normal)

@@ -64,6 +64,20 @@ def contact_angles(x, faces, loop, normal, rings=None) -> np.ndarray:
     return out
 
 
+def wetted_area(p, normal) -> float:
+    """The area a contact line's vertices `p` (counter-clockwise about the unit wall `normal`)
+    enclose on the wall: the shoelace ½ Σ_k n·(p_k × p_{k+1}), about their mean (for roundoff)."""
+    p = np.asarray(p, np.float64)
+    p = p - p.mean(axis=0)
+    return float(0.5 * (np.cross(p, np.roll(p, -1, axis=0)) @ np.asarray(normal, np.float64)).sum())
+
+
+def wetted_area_gradient(p, normal) -> np.ndarray:
+    """(L, 3) the gradient of `wetted_area` at each line vertex: ½ n × (p_{k−1} − p_{k+1})."""
+    p = np.asarray(p, np.float64)
+    return 0.5 * np.cross(np.asarray(normal, np.float64), np.roll(p, 1, axis=0) - np.roll(p, -1, axis=0))
+
+
 def wall_distances(x, points, normals) -> np.ndarray:
     """(N, K) each vertex's signed distance from each wall's plane (`points` and unit `normals`
     into the liquid, (K, 3) each): negative behind the wall."""
@@ -127,21 +141,22 @@ def ideal_energies(wetting, volumes) -> np.ndarray:
     return out
 
 
-def wall_metrics(x, topology, wetting) -> dict:
+def wall_metrics(x, topology, n_walls: int, contacts) -> dict:
     """Per wall k, per droplet lists (NaN where the droplet is not on wall k): wall{k}_wetted_area,
     wall{k}_contact_angle (mean over the line; _min and _max too), wall{k}_cap_height,
-    wall{k}_base_radius."""
+    wall{k}_base_radius. `contacts`: each with .droplet, .wall, .loop (its line, counter-clockwise
+    about .normal), .point and .normal (the wall's)."""
     x = np.asarray(x, np.float64)
     D, names = topology.n_droplets, ("wetted_area", "contact_angle", "contact_angle_min",
                                      "contact_angle_max", "cap_height", "base_radius")
-    out = {f"wall{k}_{name}": [float("nan")] * D for k in range(len(wetting.walls)) for name in names}
-    if not wetting.contacts:
+    out = {f"wall{k}_{name}": [float("nan")] * D for k in range(n_walls) for name in names}
+    if not contacts:
         return out
     rings = _two_rings(topology.faces, len(x))
-    for c in wetting.contacts:
+    for c in contacts:
         v0, v1 = topology.vertex_ranges[c.droplet]
         angles = contact_angles(x, topology.faces, c.loop, c.normal, rings)
-        values = (wetting.wetted_area(x, c), angles.mean(), angles.min(), angles.max(),
+        values = (wetted_area(x[c.loop], c.normal), angles.mean(), angles.min(), angles.max(),
                   cap_height(x[v0:v1], c.point, c.normal), base_radius(x[c.loop]))
         for name, value in zip(names, values):
             out[f"wall{c.wall}_{name}"][c.droplet] = float(value)

@@ -8,16 +8,23 @@ import math
 
 def build(preset, scene, state):
     """(Liquid, its start): a saved state (φ given) is its own start, momentum included; a capsule
-    (a thread) starts as built, its perturbation included."""
+    (a thread) starts as built, its perturbation included. A drop resting on a wall (an open
+    mesh, its rim on the wall) is on_wall.WallLiquid's."""
     from tifluid.kernels import runtime
 
     r, fl, spec = preset.run, preset.fluid, preset.droplet_specs()[0]
     runtime.init(r.arch, r.threads or None)
     from tifluid.models.liquid.flow import Liquid
 
-    liquid = Liquid(scene, dtype=runtime.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
+    keywords = dict(dtype=runtime.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
                     viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter, follow=preset.forces.follow,
                     contact_gap=preset.forces.contact_gap)
+    if len(scene.topology.boundary_vertices):  # open: a drop resting on a wall
+        from tifluid.models.liquid.on_wall import WallLiquid
+
+        liquid = WallLiquid(scene, state.x, **keywords)
+    else:
+        liquid = Liquid(scene, **keywords)
     if state.phi is not None:
         liquid.load(state)
         return liquid, state

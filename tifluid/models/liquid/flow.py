@@ -110,10 +110,12 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
 
     surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
     None for cfl × the capillary limit; filter ∈ [0, 1) (0: off). `rotation` is refused: potential
-    flow carries no vorticity. Walls are refused (free drops only).
+    flow carries no vorticity. Walls are obstacles here (the driver stops a drop that reaches
+    one); a drop resting on a wall is `on_wall.WallLiquid`'s.
     """
 
     converged = False
+    mode_axis = (0.0, 0.0, 1.0)  # the metrics' mode_l columns: Legendre modes about this axis
 
     def __init__(self, scene, dtype=ti.f64, surface_tension=DEFAULTS["surface_tension"],
                  density=DEFAULTS["density"], viscosity=DEFAULTS["viscosity"], dt=None,
@@ -123,9 +125,6 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
             raise BadInput("[fluid] rotation: the liquid model is potential flow, which carries no "
                            "vorticity, so a spinning drop cannot be represented; expected no rotation, "
                            f"got {rotation}")
-        if scene.walls:
-            raise BadInput(f"[walls]: the liquid model simulates free drops only; expected no walls, "
-                           f"got {len(scene.walls)}")
         for key, value, low in (("surface_tension", surface_tension, 0.0), ("density", density, 0.0)):
             if not np.isfinite(value) or value <= low:
                 raise BadInput(f"[fluid] {key}: expected a positive number, got {value}")
@@ -276,9 +275,23 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
     def project_volume(self, x) -> np.ndarray:
         return projected_to_volumes(x, self.topology, self.volumes)
 
+    def surface_gradients(self, x) -> tuple:
+        """(∇E/γ, ∇V) at the vertices: the surface energy's gradient over γ (here the area's)."""
+        return surface.gradients(x, self.topology)
+
+    def surface_energies(self, x) -> np.ndarray:
+        """(droplets,) each droplet's surface energy (J): γA."""
+        return self.gamma * surface.areas_volumes(x, self.topology)[0]
+
+    def oscillation_energies(self, x, relative) -> np.ndarray:
+        """(droplets,) `relative` (each one's kinetic energy in its own frame) plus its surface energy
+        above that of its rest shape, the sphere of its volume (motion.oscillation_energies)."""
+        area, volume = surface.areas_volumes(x, self.topology)
+        return motion.oscillation_energies(relative, area, volume, self.gamma)
+
     def pressure(self, x, phi, q, gradients=None) -> np.ndarray:
-        """γκ + p_visc at the vertices (Pa); `gradients`: x's (∇A, ∇V) when already known."""
-        ga, gv = surface.gradients(x, self.topology) if gradients is None else gradients
+        """γκ + p_visc at the vertices (Pa); `gradients`: x's `surface_gradients` when already known."""
+        ga, gv = self.surface_gradients(x) if gradients is None else gradients
         kappa = operators.curvature(ga, gv)
         p = self.gamma * kappa
         if self.nu > 0:
@@ -342,7 +355,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         dt = self.step_dt(x, w)
         moved = x + dt * w
         x_new = self.project_volume(moved)
-        gradients = surface.gradients(x_new, self.topology)  # for the pressure and the momentum
+        gradients = self.surface_gradients(x_new)  # for the pressure and the momentum
         # Bernoulli along the vertices' own path: dφ/dt = ∂φ/∂t + w·u = w·u − ½|u|² − p/ρ
         rate = np.einsum("ij,ij->i", w - 0.5 * u, u) - self.pressure(x_new, phi, q, gradients) / self.rho
         mass = operators.lumped_mass(x_new, self._faces)
@@ -378,16 +391,13 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         or a remesh where that is lower than the ceiling before) plus ENERGY_SLACK of the oscillation energy (symplectic Euler's energy swings by about
         2% of it over a period of a wobble at the capillary step, and must be left alone)."""
         translating, relative = self.kinetic_energies(x, phi)
-        area = surface.areas_volumes(x, self.topology)[0]
-        return float(translating.sum() + relative.sum() + self.gamma * area.sum()
+        return float(translating.sum() + relative.sum() + self.surface_energies(x).sum()
                      + ENERGY_SLACK * self.oscillation_energy(x, phi))
 
     def oscillation_energy(self, x, phi) -> float:
         """The droplets' oscillation energy: kinetic energy relative to each one's translation plus
         γ(A − the area of the sphere of its volume) (motion.oscillation_energies), summed."""
-        relative = self.kinetic_energies(x, phi)[1]
-        area, volume = surface.areas_volumes(x, self.topology)
-        return float(motion.oscillation_energies(relative, area, volume, self.gamma).sum())
+        return float(self.oscillation_energies(x, self.kinetic_energies(x, phi)[1]).sum())
 
     def within_ceiling(self, x, phi, step: int = 0) -> np.ndarray:
         """φ with each droplet's motion relative to its translation, φ', scaled down by one factor so
@@ -398,8 +408,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         (We ≈ 10) grows a short-wave burst that this scaling, not a shorter step, stops. The translations (½MU², exact) are left whole; a rescaled φ'
         keeps its zero momentum, and its DtN is the solve's times the same factor."""
         translating, relative = self.kinetic_energies(x, phi)
-        surface_energy = self.gamma * float(surface.areas_volumes(x, self.topology)[0].sum())
-        total = float(translating.sum() + relative.sum()) + surface_energy
+        total = float(translating.sum() + relative.sum() + self.surface_energies(x).sum())
         factor = motion.energy_factor(float(relative.sum()), total, self.ceiling)
         if factor == 1.0:
             return phi
@@ -458,7 +467,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         surface energy into motion): one that has grown by ENERGY_GROWTH over the first step's is
         an instability, a Diverged, not a run that goes on."""
         kinetic = self.kinetic_energy(x, phi)
-        energy = kinetic + self.gamma * float(surface.areas_volumes(x, self.topology)[0].sum())
+        energy = kinetic + float(self.surface_energies(x).sum())
         if self.energy0 is None:
             self.energy0 = energy
         elif energy > self.energy0 * (1 + ENERGY_GROWTH):
@@ -496,22 +505,22 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
     def metrics(self, state: State) -> dict:
         x, phi = state.x, state.phi
         translating, relative = self.kinetic_energies(x, phi)
-        area, vol = surface.areas_volumes(x, self.topology)
+        vol = surface.areas_volumes(x, self.topology)[1]
         kinetic = float(translating.sum() + relative.sum())
-        surface_energy = self.gamma * float(area.sum())
+        surface_energy = float(self.surface_energies(x).sum())
         _, gv = surface.gradients(x, self.topology)
         momentum = (phi[:, None] * gv).sum(0)                  # ∮φ n dA / ρ, all droplets
         com_velocity = momentum / vol.sum()
         centres = [centroid(*self.topology.droplet_mesh(d, x)) for d in range(self.topology.n_droplets)]
         f0, f1 = self.topology.face_ranges[0]
         v0, v1 = self.topology.vertex_ranges[0]
-        modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0, ls=(2, 3, 4, 5))
+        modes = mode_amplitudes(x[v0:v1], self.topology.faces[f0:f1] - v0, ls=(2, 3, 4, 5), axis=self.mode_axis)
         out = dict(time=state.time, kinetic_energy=kinetic, surface_energy=surface_energy,
                    energy_total=kinetic + surface_energy, volume=vol.tolist(),  # per droplet
                    com_velocity_x=com_velocity[0], com_velocity_y=com_velocity[1],
                    com_velocity_z=com_velocity[2], **{f"centre_{a}": [c[k] for c in centres] for k, a in enumerate("xyz")},
                    **{f"mode_l{l}": a for l, a in modes.items()}, gmres_iterations=self.dtn.iterations,
-                   oscillation_energy=motion.oscillation_energies(relative, area, vol, self.gamma).tolist(),
+                   oscillation_energy=self.oscillation_energies(x, relative).tolist(),
                    energy_removed=self.removed)
         self._hold(state)  # the solve above changed the DtN's numbers
         return out

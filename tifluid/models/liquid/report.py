@@ -96,7 +96,8 @@ def liquid(run, preset, plot_paths: tuple) -> dict:
     rows = _window(run)
     several = rows[-1]["droplet_count"] > 1
     volume = rows[0]["droplet_volume"]
-    radius = equal_volume_radius(abs(volume))
+    wall = preset.walls[0] if preset.walls and preset.mesh.kind == "cap" else None  # a drop resting on wall 0
+    radius = equal_volume_radius(abs(volume) * (2 if wall else 1))  # on a wall: the sphere it and its mirror image make
     t = np.array([r["time"] for r in rows])
     y = np.array([r[f"mode_l{l}"] for r in rows])
     period = rayleigh_period(l, f.surface_tension, f.density, radius)
@@ -105,9 +106,14 @@ def liquid(run, preset, plot_paths: tuple) -> dict:
            "viscosity": f.viscosity, "from_time": float(t[0]), "rayleigh_period": period, "lamb_rate": lamb,
            "crossing_period": None, "crossings": 0, "fit_period": None, "fit_rate": None,
            "period_error": None, "rate_error": None}
-    lines = [f"Rayleigh's l = {l} period for R = {radius:.4g} m (the drop's volume radius), "
+    whose = ("the volume radius of the drop and its mirror image in the wall, whose period a free line at 90° "
+             "keeps" if wall else "the drop's volume radius")
+    lines = [f"Rayleigh's l = {l} period for R = {radius:.4g} m ({whose}), "
              f"γ = {f.surface_tension:g} N/m, ρ = {f.density:g} kg/m³: T_{l} = {period:.4g} s "
              "(vertical lines on the mode plot)."]
+    if wall and (wall.contact_angle != 90 or wall.contact_line != "free"):
+        lines.append(f"This drop's line is {wall.contact_line} on a {wall.contact_angle:g}° wall, so Rayleigh's period "
+                     "is a comparison, not its own (a pinned line rings faster).")
     span = float(t[-1] - t[0])
     if several:
         lines.append("The run ends with several droplets: no period is stated.")

@@ -86,8 +86,9 @@ def equilibrium(x, topology, volumes, tol: float = 1e-12, max_iter: int = 200, t
     return x
 
 
-def projected_to_volumes(x, topology, volumes) -> np.ndarray:
-    """x moved along ∇V, one multiplier per droplet, until every droplet has its volume (Newton)."""
+def projected_to_volumes(x, topology, volumes, fixed=None) -> np.ndarray:
+    """x moved along ∇V, one multiplier per droplet, until every droplet has its volume (Newton);
+    the vertices `fixed` (indices) stay where they are."""
     droplet, volumes = topology.droplet, np.asarray(volumes, np.float64)
     for _ in range(8):
         _, vol = surface.areas_volumes(x, topology)
@@ -95,6 +96,8 @@ def projected_to_volumes(x, topology, volumes) -> np.ndarray:
         if np.all(np.abs(err) <= 1e-15 * np.abs(volumes)):
             break
         _, gv = surface.gradients(x, topology)
+        if fixed is not None:
+            gv[fixed] = 0.0
         lam = err / np.bincount(droplet, np.einsum("ij,ij->i", gv, gv), minlength=topology.n_droplets)
         x = x + lam[droplet, None] * gv
     return x

@@ -19,6 +19,9 @@ def build(preset, scene, state):
             raise BadInput(f"{preset.source}: [[walls]] {k} contact_angle: the surface-tension model follows contact "
                            f"angles up to {MAX_CONTACT_ANGLE:g} degrees (a steeper drop's faces pass through the wall "
                            f"beside its contact line); expected at most {MAX_CONTACT_ANGLE:g}, got {w.contact_angle:g}")
+        if w.contact_line != "free":
+            raise BadInput(f"{preset.source}: [[walls]] {k} contact_line: the surface-tension model's drops find their "
+                           f"least area with the line free on the wall; expected \"free\", got {w.contact_line!r}")
     runtime.init(r.arch, r.threads or None)
     from tifluid.models.tension.minimiser import SurfaceTension
     from tifluid.surgery.upkeep import Upkeep

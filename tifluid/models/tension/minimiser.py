@@ -177,7 +177,7 @@ class SurfaceTension(Integrator):  # the interface of tifluid.models: untimed, n
             "residual": float(self._residual(state.x)),
             "shift": float(self.mu),
         }
-        return out | contact.wall_metrics(state.x, self.topology, wet)
+        return out | contact.wall_metrics(state.x, self.topology, len(wet.walls), wet.contacts)
 
     def close(self) -> None:
         pass

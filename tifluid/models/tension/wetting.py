@@ -28,6 +28,7 @@ import scipy.sparse as sp
 
 from tifluid.core.errors import BadInput
 from tifluid.geometry.contact import ON_PLANE  # a rim vertex this close to a wall (over the droplet's size) lies on it
+from tifluid.geometry import contact
 from tifluid.geometry.vectors import cross_matrix
 
 
@@ -92,9 +93,7 @@ class Wetting:
 
     @staticmethod
     def wetted_area(x, c: Contact) -> float:
-        p = np.asarray(x, np.float64)[c.loop]
-        p = p - p.mean(axis=0)
-        return float(0.5 * (np.cross(p, np.roll(p, -1, axis=0)) @ c.normal).sum())
+        return contact.wetted_area(np.asarray(x, np.float64)[c.loop], c.normal)
 
     def energies_volumes(self, x, n_droplets):
         """Per droplet (D,): −Σ cosθ·A_wet and Σ dist·A_wet/3 over its contacts."""
@@ -110,8 +109,7 @@ class Wetting:
         x = np.asarray(x, np.float64)
         ge, gv = np.zeros((self.n, 3)), np.zeros((self.n, 3))
         for c in self.contacts:
-            p = x[c.loop]
-            g = 0.5 * np.cross(c.normal, np.roll(p, 1, axis=0) - np.roll(p, -1, axis=0))
+            g = contact.wetted_area_gradient(x[c.loop], c.normal)
             ge[c.loop] -= c.cos * g
             gv[c.loop] += c.dist / 3 * g
         return ge, gv

@@ -1,0 +1,121 @@
+"""The liquid resting on a wall: the shipped presets run whole, each as `tifluid run NAME` in a fresh
+process, measured against references computed here, and the step's cost beside the closed drop's.
+
+- `sessile-wobble` (free line, 90°): the cap height's period (damped-cosine fit) against Rayleigh's
+  l = 2 period of the free sphere of the same radius; volume drift; the total energy's drift over
+  the run against the oscillation energy at its end;
+- the same with `contact_line = "pinned"`: how far the line moved, and the period against
+  `ritz_pinned_period` (a Rayleigh–Ritz estimate over the sphere's even modes held at the rim);
+- `spread` (60°, viscous, 20 s): the final cap height and base radius against the exact 60° cap of
+  its volume, and the local-fit contact angle;
+- `step_cost`: a step of sessile-wobble against a step of the closed drop it mirrors (the same
+  mirrored mesh, stepped as a free drop), best of alternating blocks in this process.
+
+`python -m tifluid_bench.bench_liquid_walls [wobble] [pinned] [spread] [cost]` (all by default)
+prints one line each.
+"""
+from __future__ import annotations
+
+import csv
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import scipy.linalg as la
+from scipy.special import eval_legendre
+
+from tifluid.geometry.meshes import cap_radius
+from tifluid.models.liquid.report import damped_fit
+from tifluid.models.liquid.shape import rayleigh_period
+
+GAMMA, RHO, R = 0.072, 1000.0, 0.02  # the presets' water (spread's oil has the same γ and ρ) and radius
+
+
+def ritz_pinned_period(radius: float = R, surface_tension: float = GAMMA, density: float = RHO, top: int = 160) -> float:
+    """The lowest period of a hemisphere whose rim is pinned on a free-slip wall, as the sphere mirrored
+    about it: even Legendre modes ζ = Σ a_l P_l(cos θ), l = 2, 4, ..., `top`, held to ζ(π/2) = 0,
+    with the sphere's kinetic ½ρΣ 4πR⁵ȧ_l²/(l(2l+1)) and surface ½γΣ (l−1)(l+2)4πR²a_l²/(2l+1)
+    energies. The Ritz periods at `top` and `top`/2 converge like 1/top: extrapolated."""
+    def period(top):
+        ls = np.arange(2, top + 1, 2)
+        stiffness = np.diag(surface_tension * (ls - 1) * (ls + 2) * radius**2 * 4 * np.pi / (2 * ls + 1))
+        mass = np.diag(density * 4 * np.pi * radius**5 / (ls * (2 * ls + 1)))
+        basis = la.null_space(eval_legendre(ls, 0.0)[None, :])
+        w2 = la.eigh(basis.T @ stiffness @ basis, basis.T @ mass @ basis, eigvals_only=True)[0]
+        return 2 * np.pi / np.sqrt(w2)
+    return 2 * period(top) - period(top // 2)
+
+
+def run(name: str, out: Path, *sets: str) -> list:
+    """`tifluid run NAME` in a fresh process (no frames): its metrics rows, as floats."""
+    args = [a for s in ("output.frames=false", "output.video=false", *sets) for a in ("--set", s)]
+    subprocess.run([sys.executable, "-m", "tifluid", "run", name, "--out", str(out), "--quiet", *args], check=True)
+    with open(out / "metrics.csv") as f:
+        return [{k: float(v) for k, v in row.items() if v not in ("", None) and k != "droplet"} for row in csv.DictReader(f)]
+
+
+def column(rows, key) -> np.ndarray:
+    return np.array([r[key] for r in rows])
+
+
+def wobble(tmp: Path, pinned: bool = False) -> str:
+    sets = ('walls.0.contact_line="pinned"',) if pinned else ()
+    rows = run("sessile-wobble", tmp / ("pinned" if pinned else "free"), "output.fps=100", *sets)
+    t, h = column(rows, "time"), column(rows, "wall0_cap_height")
+    reference = ritz_pinned_period() if pinned else rayleigh_period(2, GAMMA, RHO, R)
+    period = damped_fit(t, h, reference)[0]
+    energy, volume = column(rows, "energy_total"), column(rows, "volume")
+    drift = (energy[-1] - energy[0]) / rows[-1]["oscillation_energy"]
+    what = "pinned line, period against the Rayleigh-Ritz estimate" if pinned else "free line, period against Rayleigh's l = 2"
+    return (f"sessile-wobble, {what} {reference:.4f} s: {period:.4f} s ({100 * (period / reference - 1):+.2f}%); "
+            f"volume drift {np.abs(volume / volume[0] - 1).max():.1e}; energy drift {100 * drift:+.2f}% of the "
+            f"oscillation energy at the end; {int(rows[-1]['step'])} steps")
+
+
+def spread(tmp: Path) -> str:
+    rows = run("spread", tmp / "spread")
+    last = rows[-1]
+    r = cap_radius(60.0, last["volume"])
+    height, base = r * (1 - np.cos(np.pi / 3)), r * np.sin(np.pi / 3)
+    return (f"spread (60°, 20 s): cap height {100 * (last['wall0_cap_height'] / height - 1):+.3f}% and base radius "
+            f"{100 * (last['wall0_base_radius'] / base - 1):+.3f}% against the exact 60° cap; local-fit angle "
+            f"{last['wall0_contact_angle']:.2f}° (min {last['wall0_contact_angle_min']:.2f}, max "
+            f"{last['wall0_contact_angle_max']:.2f}); oscillation energy left {last['oscillation_energy']:.2e} J")
+
+
+def step_cost(blocks: int = 5, steps: int = 10) -> str:
+    """Best block of `steps` steps: sessile-wobble's step against the closed mirrored drop's."""
+    from tifluid.config import presets
+    from tifluid.core.scene import Droplet, Scene
+    from tifluid.core.state import State
+    from tifluid.core.topology import Topology
+    from tifluid.models.liquid.flow import Liquid
+    from tifluid.sim.driver import Driver
+
+    wall = Driver(presets.load("sessile-wobble"))
+    mirror = wall.integrator.mirror
+    x2, phi2 = mirror.mirrored(wall.state.x), mirror.mirrored_values(wall.state.phi)
+    scene = Scene(Topology.of(mirror.mirrored_faces, len(x2)), (Droplet(0, 2 * wall.scene.droplets[0].volume),))
+    closed = Liquid(scene, surface_tension=GAMMA, density=RHO)
+    state = State(x2, phi=phi2)
+    best = {"wall": np.inf, "closed": np.inf}
+    for _ in range(blocks):
+        for key, step in (("wall", lambda: wall.integrator.step(wall.state)), ("closed", lambda: closed.step(state))):
+            start = time.perf_counter()
+            for _ in range(steps):
+                step()
+            best[key] = min(best[key], (time.perf_counter() - start) / steps)
+    return (f"step cost: sessile-wobble ({mirror.n} free-surface vertices) {1e3 * best['wall']:.1f} ms, the closed "
+            f"mirrored drop ({len(x2)} vertices) {1e3 * best['closed']:.1f} ms: {best['wall'] / best['closed']:.2f}x")
+
+
+if __name__ == "__main__":
+    asked = sys.argv[1:] or ["wobble", "pinned", "spread", "cost"]
+    with tempfile.TemporaryDirectory(prefix="tifluid-bench-walls-") as tmp:
+        jobs = {"wobble": lambda: wobble(Path(tmp)), "pinned": lambda: wobble(Path(tmp), pinned=True),
+                "spread": lambda: spread(Path(tmp)), "cost": step_cost}
+        for name in asked:
+            print(jobs[name](), flush=True)

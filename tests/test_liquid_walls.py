@@ -1,0 +1,123 @@
+"""The liquid resting on a wall (tifluid.models.liquid.on_wall), against references of its own:
+the half-space harmonics' DtN, Rayleigh's period of the free sphere (a free-slip wall at 90° is
+a mirror), a Rayleigh–Ritz estimate for a pinned rim computed here, Young's angle, and energy
+that potential flow keeps (viscosity only takes it away)."""
+import csv
+
+import numpy as np
+import pytest
+from scipy.special import eval_legendre
+
+from tifluid.app.cli import main
+from tifluid.config import presets
+from tifluid.core.topology import Topology, closedness_problem
+from tifluid.geometry import meshes
+from tifluid.models.liquid.mirror import Mirror
+from tifluid.models.liquid.report import damped_fit
+from tifluid.sim.driver import Driver
+from tifluid_bench.bench_liquid_walls import ritz_pinned_period
+
+GAMMA, RHO, R = 0.072, 1000.0, 0.02  # the sessile-wobble preset's water and radius
+SMALL = ["mesh.vertices=200"]
+
+
+def rayleigh_l2(radius=R) -> float:
+    return 2 * np.pi / np.sqrt(8 * GAMMA / (RHO * radius**3))
+
+
+def cap_and_mirror(vertices=340):
+    x, faces = meshes.spherical_cap(90.0, 2 * np.pi / 3, n_vertices=vertices)
+    top = Topology.of(faces, len(x))
+    mirror = Mirror(len(x), np.asarray(faces), np.asarray(top.boundary_loops[0]), np.zeros(3), np.array([0.0, 0, 1]))
+    return x, mirror
+
+
+def test_the_mirror_closes_the_cap_into_the_sphere_of_twice_its_volume():
+    x, mirror = cap_and_mirror()
+    x2, f2 = mirror.mirrored(x), mirror.mirrored_faces
+    assert closedness_problem(f2) is None and len(x2) == 2 * len(x) - len(mirror.line)
+    assert meshes.signed_volume(x2, f2) == pytest.approx(2 * meshes.signed_volume(x, mirror.faces), rel=1e-12)
+    assert np.allclose(x2[mirror.image] * [1, 1, -1], x)
+
+
+@pytest.mark.parametrize("l, tolerance", [(2, 0.015), (4, 0.04)])
+def test_the_mirrored_dtn_is_the_half_space_harmonics(l, tolerance):
+    """φ = r^l P_l(cos θ), even about the wall, is harmonic with ∂φ/∂n = 0 on it: q = lφ/R on the cap."""
+    from tifluid.kernels import runtime
+    from tifluid.kernels.bem import DtN
+
+    runtime.init("cpu")
+    x, mirror = cap_and_mirror()
+    x2 = mirror.mirrored(x)
+    r = np.linalg.norm(x2, axis=1)
+    phi = r**l * eval_legendre(l, x2[:, 2] / r)
+    q = DtN(Topology.of(mirror.mirrored_faces, len(x2)))(x2, phi)[:mirror.n]
+    exact = l * phi[:mirror.n] / r[:mirror.n]
+    assert np.linalg.norm(q - exact) / np.linalg.norm(exact) <= tolerance
+
+
+def heights(sets, duration):
+    """(times, cap heights, the line's start and end positions, the driver) of sessile-wobble."""
+    d = Driver(presets.load("sessile-wobble", SMALL + sets))
+    line = d.integrator.mirror.line
+    start, t, h = d.state.x[line].copy(), [], []
+    while d.state.time < duration:
+        d.advance(1)
+        t.append(d.state.time)
+        h.append(float(d.state.x[:, 2].max()))
+    return np.array(t), np.array(h), start, d.state.x[line], d
+
+
+def test_a_free_line_at_90_degrees_rings_at_the_free_spheres_rayleigh_period():
+    t, h, start, end, d = heights([], 1.2 * rayleigh_l2())
+    period = damped_fit(t, h, rayleigh_l2())[0]
+    assert abs(period / rayleigh_l2() - 1) <= 0.015
+    assert np.abs(end[:, 2]).max() == 0.0 and np.abs(end - start).max() > 1e-4  # on the wall, and moving
+    row = d.integrator.metrics(d.state)
+    assert abs(row["volume"][0] / (2 * np.pi / 3 * R**3) - 1) <= 1e-9
+    assert abs(row["wall0_contact_angle"][0] - 90) <= 2.0 and np.isfinite(row["wall0_normal_velocity"][0])
+
+
+def test_a_pinned_line_stays_and_rings_faster_at_the_ritz_period():
+    reference = ritz_pinned_period()
+    assert 0.46 < reference < 0.48  # the issue's "about 0.47 s"
+    t, h, start, end, _ = heights(['walls.0.contact_line="pinned"'], 1.3 * reference)
+    assert np.abs(end - start).max() <= 1e-12
+    period = damped_fit(t, h, reference)[0]
+    assert period < rayleigh_l2() and abs(period / reference - 1) <= 0.05
+
+
+def rows(folder):
+    with open(folder / "metrics.csv") as f:
+        return list(csv.DictReader(f))
+
+
+def test_a_hemisphere_on_a_60_degree_wall_spreads_at_youngs_angle_and_loses_energy(tmp_path):
+    out = tmp_path / "spread"
+    sets = SMALL + ["run.duration=0.25", "output.fps=100", "output.frames=false", "output.video=false"]
+    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 0
+    found = rows(out)
+    t = np.array([float(r["time"]) for r in found])
+    angle = np.array([float(r["wall0_contact_angle"]) for r in found])
+    base = np.array([float(r["wall0_base_radius"]) for r in found])
+    energy = np.array([float(r["energy_total"]) for r in found])
+    late = t >= 0.125  # the second half: past the first swings of the capillary wave the release sends out
+    assert abs(angle[0] - 90) <= 1.5 and np.all(np.abs(angle[late] - 60) <= 2.5) and abs(angle[late].mean() - 60) <= 1.5
+    assert base[-1] > 1.2 * base[0]  # the line has run out (the 60-degree cap: 1.27 times the hemisphere's base)
+    # viscosity takes energy away: lower in the second half than anywhere in the first, and never more
+    # than the model's slack (5% of the energy to shed, symplectic Euler's swing) above the start
+    c = 0.5  # cos 60°: the exact cap of the hemisphere's volume, V = πr³(2 − 3c + c³)/3
+    r = (2 * R**3 / (2 - 3 * c + c**3)) ** (1 / 3)
+    rest = GAMMA * (2 * np.pi * r**2 * (1 - c) - c * np.pi * r**2 * (1 - c * c))
+    assert np.all(energy <= energy[0] + 0.05 * (energy[0] - rest)) and energy[late].max() < energy[~late].min()
+
+
+@pytest.mark.parametrize("sets, words", [
+    (['walls.0.contact_line="sticky"'], "contact_line: expected one of"),
+    (['walls.0.contact_line="pinned"', 'forces.model="surface-tension"'], "contact_line: the surface-tension model"),
+])
+def test_bad_contact_lines_are_one_line(sets, words, tmp_path, capsys):
+    out = tmp_path / "bad"
+    assert main(["run", "sessile-wobble", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1 and not out.exists()
