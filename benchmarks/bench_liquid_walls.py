@@ -17,6 +17,7 @@ prints one line each.
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 import tempfile
@@ -50,9 +51,13 @@ def ritz_pinned_period(radius: float = R, surface_tension: float = GAMMA, densit
 
 
 def run(name: str, out: Path, *sets: str) -> list:
-    """`tifluid run NAME` in a fresh process (no frames): its metrics rows, as floats."""
+    """`tifluid run NAME` in a fresh process (no frames), run to its end: its metrics rows, as floats."""
     args = [a for s in ("output.frames=false", "output.video=false", *sets) for a in ("--set", s)]
-    subprocess.run([sys.executable, "-m", "tifluid", "run", name, "--out", str(out), "--quiet", *args], check=True)
+    subprocess.run([sys.executable, "-m", "tifluid", "run", name, "--out", str(out), "--quiet", *args], check=True,
+                   stdout=subprocess.DEVNULL)
+    status = json.loads((out / "run.json").read_text())["status"]
+    if status != "done":
+        raise SystemExit(f"{name}: the run ended {status}, not done")
     with open(out / "metrics.csv") as f:
         return [{k: float(v) for k, v in row.items() if v not in ("", None) and k != "droplet"} for row in csv.DictReader(f)]
 

@@ -225,13 +225,13 @@ def test_squeeze_starts_a_wobble():
     np.testing.assert_allclose(m["mode_l2"][1:], 0.05 / omega * np.sin(omega * m["time"][1:]), rtol=0.07)
 
 
-def test_rotation_and_walls_are_refused():
+def test_rotation_is_refused_and_a_closed_drop_takes_walls_as_obstacles():
     v, scene = scene_of(1)
     with pytest.raises(BadInput, match="vorticity"):
         Liquid(scene, rotation=(0, 0, 1.0))
-    walled = Scene(scene.topology, scene.droplets, (Wall((0, 0, -1.0), (0, 0, 1.0)),))
-    with pytest.raises(BadInput, match="walls"):
-        Liquid(walled)
+    walled = Scene(scene.topology, scene.droplets, (Wall((0, 0, -1.5), (0, 0, 1.0)),))
+    state = Liquid(walled).initial_state(v)  # the driver stops it if it reaches the wall (touchdown: not yet)
+    assert np.isfinite(state.phi).all() and state.x[:, 2].min() > -1.5
 
 
 def test_the_report_fits_the_excited_mode_up_to_l5():
