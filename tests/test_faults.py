@@ -158,7 +158,8 @@ def test_a_real_full_disk(settings, small_disk):
     assert f"{out}/" in proc.stderr and "Traceback" not in proc.stderr
     assert temporaries(out) == []
     whole_files(out)
-    assert json.loads((out / "run.json").read_text())["status"] == "failed"
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "failed" and "No space left on device" in record["message"]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -3,6 +3,7 @@ the half-space harmonics' DtN, Rayleigh's period of the free sphere (a free-slip
 a mirror), a Rayleigh–Ritz estimate for a pinned rim computed here, Young's angle, and energy
 that potential flow keeps (viscosity only takes it away)."""
 import csv
+import json
 
 import numpy as np
 import pytest
@@ -12,6 +13,7 @@ from tifluid.app.cli import main
 from tifluid.config import presets
 from tifluid.core.topology import Topology, closedness_problem
 from tifluid.geometry import meshes
+from tifluid.io import mesh_files
 from tifluid.models.liquid.mirror import Mirror
 from tifluid.models.liquid.report import damped_fit
 from tifluid.sim.driver import Driver
@@ -121,3 +123,29 @@ def test_bad_contact_lines_are_one_line(sets, words, tmp_path, capsys):
     assert main(["run", "sessile-wobble", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 2
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1 and not out.exists()
+
+
+def test_a_drop_spreading_thin_without_remeshing_stops_with_a_status_not_a_traceback(tmp_path, capsys):
+    """Without remeshing, the 30-degree spread's stretched triangles end the run as diverged, in one
+    line; on its way it grows thin near the line, and a drop resting on a wall is never looked at for
+    necks (it is open: the neck finder's solid would refuse it, and the run would end "failed")."""
+    out = tmp_path / "thin"
+    sets = SMALL + ["walls.0.contact_angle=30", "run.duration=0.6", "output.frames=false", "output.video=false"]
+    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 3
+    assert json.loads((out / "run.json").read_text())["status"] == "diverged"
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_drop_spreading_on_a_30_degree_wall_is_remeshed_with_its_line_and_volume(tmp_path):
+    """A remesh keeps the line on the wall and the volume."""
+    out = tmp_path / "thin"
+    sets = SMALL + ["walls.0.contact_angle=30", 'forces.upkeep="remesh"', "run.duration=0.32", "output.fps=100",
+                    "output.frames=false", "output.video=false"]
+    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "remesh" in [e["kind"] for e in record["events"]]
+    volume = np.array([float(r["volume"]) for r in rows(out)])
+    assert np.abs(volume / (2 * np.pi / 3 * R**3) - 1).max() <= 1e-9
+    x, faces = mesh_files.load(out / "final.ply", closed=False)
+    rim = Topology.of(faces, len(x)).boundary_loops[0]
+    assert np.abs(x[rim, 2]).max() <= 1e-12 * R

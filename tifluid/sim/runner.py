@@ -269,6 +269,9 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
             record["message"] = f"stopped at step {exc.step}: {exc}"
         except Diverged as exc:
             status, record["diverged_at"], record["message"] = "diverged", exc.step, str(exc)
+        except Exception as exc:  # a fault of the tool's own: run.json says what it was, the caller reports it
+            record["message"] = f"step {driver.state.step}: {type(exc).__name__}: {exc}"
+            raise
         finally:  # every exit, a failure too, finishes the files in flight and says how it ended
             timings["loop_s"] = time.perf_counter() - t0
             bar.close()
@@ -276,8 +279,8 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
             try:
                 if frames:
                     frames.close()
-            except BaseException:
-                status = "failed"
+            except BaseException as exc:
+                status, record["message"] = "failed", f"finishing the frames: {type(exc).__name__}: {exc}"
                 raise
             finally:
                 timings["finish_writes_s"] = time.perf_counter() - t

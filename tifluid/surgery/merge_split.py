@@ -313,7 +313,7 @@ class Neck:
 
 def necks(x, topology: Topology, min_radius: float) -> list:
     """[Neck, ...]: places where a droplet is thinner than 2·min_radius, one per connected patch
-    of thin vertices, at its thinnest vertex.
+    of thin vertices, at its thinnest vertex; a droplet resting on a wall (open) is not looked at.
 
     Thickness is measured by casting a ray inward along each vertex normal (intersect.
     inward_thickness). The neck's axis, the cutting plane's normal, is the one of least cross-section
@@ -323,7 +323,10 @@ def necks(x, topology: Topology, min_radius: float) -> list:
     the normals alone then tip the plane along it."""
     x = np.asarray(x, np.float64)
     out = []
+    resting = set(topology.droplet[topology.boundary_vertices].tolist())  # open, on a wall: not cut here
     for d in range(topology.n_droplets):
+        if d in resting:
+            continue
         v, f = topology.droplet_mesh(d, x)
         thick = inward_thickness(v, f, 2 * min_radius)
         thin = np.flatnonzero(thick < 2 * min_radius)
