@@ -8,10 +8,13 @@ process, measured against references computed here, and the step's cost beside t
   `ritz_pinned_period` (a Rayleigh–Ritz estimate over the sphere's even modes held at the rim);
 - `spread` (60°, viscous, 20 s): the final cap height and base radius against the exact 60° cap of
   its volume, and the local-fit contact angle;
+- `bounce` (170°, inviscid): the contact time from `touchdown` to the first `liftoff` against
+  Richard, Clanet & Quéré's 2.6·√(ρR³/γ), the coefficient of restitution (the speed it leaves at
+  over the speed it came at), volume and energy; and the same drop at the issue's 0.3 m/s, its status;
 - `step_cost`: a step of sessile-wobble against a step of the closed drop it mirrors (the same
   mirrored mesh, stepped as a free drop), best of alternating blocks in this process.
 
-`python -m tifluid_bench.bench_liquid_walls [wobble] [pinned] [spread] [cost]` (all by default)
+`python -m tifluid_bench.bench_liquid_walls [wobble] [pinned] [spread] [bounce] [cost]` (all by default)
 prints one line each.
 """
 from __future__ import annotations
@@ -33,6 +36,7 @@ from tifluid.models.liquid.report import damped_fit
 from tifluid.models.liquid.shape import rayleigh_period
 
 GAMMA, RHO, R = 0.072, 1000.0, 0.02  # the presets' water (spread's oil has the same γ and ρ) and radius
+R_DROP = 0.001  # the bounce preset's drop
 
 
 def ritz_pinned_period(radius: float = R, surface_tension: float = GAMMA, density: float = RHO, top: int = 160) -> float:
@@ -91,6 +95,28 @@ def spread(tmp: Path) -> str:
             f"{last['wall0_contact_angle_max']:.2f}); oscillation energy left {last['oscillation_energy']:.2e} J")
 
 
+def bounce(tmp: Path) -> str:
+    rows = run("bounce", tmp / "bounce")
+    events = json.loads((tmp / "bounce" / "run.json").read_text())["events"]
+    first = {e["kind"]: e["time"] for e in reversed(events)}
+    contact = first["liftoff"] - first["touchdown"]
+    reference = 2.6 * np.sqrt(RHO * R_DROP**3 / GAMMA)
+    speed_in, speed_out = -rows[0]["com_velocity_z"], rows[-1]["com_velocity_z"]
+    energy, volume = column(rows, "energy_total"), column(rows, "volume")
+    out = tmp / "bounce-fast"
+    fast = subprocess.run([sys.executable, "-m", "tifluid", "run", "bounce", "--out", str(out), "--quiet",
+                           "--set", "droplets.0.velocity=[0, 0, -0.3]", "--set", "output.frames=false",
+                           "--set", "output.video=false"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    status = json.loads((out / "run.json").read_text())
+    return (f"bounce (1 mm, {speed_in:.2g} m/s, 170°): contact time {1e3 * contact:.2f} ms against 2.6·√(ρR³/γ) = "
+            f"{1e3 * reference:.2f} ms ({100 * (contact / reference - 1):+.1f}%); leaves at {speed_out:.4f} m/s "
+            f"(restitution {speed_out / speed_in:.2f}); volume drift {np.abs(volume / volume[0] - 1).max():.1e}; "
+            f"energy {100 * (energy[-1] / energy[0] - 1):+.2f}%; "
+            f"{sum(e['kind'] == 'touchdown' for e in events)} touchdowns, {sum(e['kind'] == 'liftoff' for e in events)} "
+            f"lift-offs. At 0.3 m/s: exit {fast.returncode}, {status['status']} at step {status['step']}: "
+            f"{status.get('message', '')}")
+
+
 def step_cost(blocks: int = 5, steps: int = 10) -> str:
     """Best block of `steps` steps: sessile-wobble's step against the closed mirrored drop's."""
     from tifluid.config import presets
@@ -118,9 +144,9 @@ def step_cost(blocks: int = 5, steps: int = 10) -> str:
 
 
 if __name__ == "__main__":
-    asked = sys.argv[1:] or ["wobble", "pinned", "spread", "cost"]
+    asked = sys.argv[1:] or ["wobble", "pinned", "spread", "bounce", "cost"]
     with tempfile.TemporaryDirectory(prefix="tifluid-bench-walls-") as tmp:
         jobs = {"wobble": lambda: wobble(Path(tmp)), "pinned": lambda: wobble(Path(tmp), pinned=True),
-                "spread": lambda: spread(Path(tmp)), "cost": step_cost}
+                "spread": lambda: spread(Path(tmp)), "bounce": lambda: bounce(Path(tmp)), "cost": step_cost}
         for name in asked:
             print(jobs[name](), flush=True)

@@ -149,3 +149,53 @@ def test_a_drop_spreading_on_a_30_degree_wall_is_remeshed_with_its_line_and_volu
     x, faces = mesh_files.load(out / "final.ply", closed=False)
     rim = Topology.of(faces, len(x)).boundary_loops[0]
     assert np.abs(x[rim, 2]).max() <= 1e-12 * R
+
+
+BOUNCE = ["mesh.subdivisions=2", "output.frames=false", "output.video=false"]  # 162 vertices
+
+
+def test_a_landing_drop_touches_down_at_the_gap_with_its_volume_and_energy():
+    d = Driver(presets.load("bounce", BOUNCE))
+    before, faces = None, d.scene.topology.faces  # the closed drop's
+    while not d.events:
+        before = (d.integrator.metrics(d.state), d.state.x.copy())
+        d.advance(1)
+    (row, x), event = before, d.events[0]
+    assert event["kind"] == "touchdown" and d.scene.topology.boundary_loops
+    rim = d.scene.topology.boundary_loops[0]
+    assert np.abs(d.state.x[rim, 2]).max() == 0.0 and d.state.x[:, 2].min() >= 0.0
+    after = d.integrator.metrics(d.state)
+    assert abs(after["volume"][0] / (4 / 3 * np.pi * 1e-9) - 1) <= 1e-9
+    edge = meshes.edge_lengths(x, faces).mean()
+    patch = np.pi * (1.5 * edge) ** 2  # the wetted patch a landing makes: the scale of what the cut changes
+    assert abs(after["energy_total"] - row["energy_total"]) <= 0.1 * GAMMA * patch
+    assert after["com_velocity_z"] == pytest.approx(row["com_velocity_z"], rel=0.02)  # still moving in
+
+
+def test_a_gentle_landing_on_a_repellent_wall_bounces_off_as_one_drop(tmp_path):
+    out = tmp_path / "bounce"
+    assert main(["run", "bounce", "--out", str(out), "--quiet", *[a for s in BOUNCE for a in ("--set", s)]]) == 0
+    record = json.loads((out / "run.json").read_text())
+    kinds = [e["kind"] for e in record["events"] if e["kind"] in ("touchdown", "liftoff")]
+    assert kinds[:2] == ["touchdown", "liftoff"] and kinds[-1] == "liftoff"
+    found = rows(out)
+    first, last = found[0], found[-1]
+    assert float(first["com_velocity_z"]) < 0 < float(last["com_velocity_z"])  # in, then out
+    assert abs(float(last["volume"]) / float(first["volume"]) - 1) <= 1e-9
+    x, faces = mesh_files.load(out / "final.ply")  # closed: it left the wall
+    assert x[:, 2].min() > 0
+
+
+@pytest.mark.slow
+def test_the_bounces_contact_time_is_richard_clanet_and_queres(tmp_path):
+    """2.6·√(ρR³/γ) (Nature 417, 811, 2002), within 20%, at the shipped 642 vertices; the drop leaves
+    as one, at most as fast as it came and with its energy (inviscid) within 1%."""
+    out = tmp_path / "bounce"
+    assert main(["run", "bounce", "--out", str(out), "--quiet", "--set", "output.frames=false",
+                 "--set", "output.video=false"]) == 0
+    events = json.loads((out / "run.json").read_text())["events"]
+    times = {e["kind"]: e["time"] for e in reversed(events)}
+    assert abs((times["liftoff"] - times["touchdown"]) / (2.6 * np.sqrt(RHO * 1e-9 / GAMMA)) - 1) <= 0.2
+    first, last = rows(out)[0], rows(out)[-1]
+    assert 0 < float(last["com_velocity_z"]) <= -float(first["com_velocity_z"])
+    assert abs(float(last["energy_total"]) / float(first["energy_total"]) - 1) <= 0.01

@@ -11,6 +11,8 @@ Every integrator has the same interface (`Integrator` below gives the defaults):
                                   #   it also writes its persistent numbers into the state: per-vertex
                                   #   arrays into `state.extra`, everything else into `state.held`
     integrator.rebuild(scene, state)   # the scene's topology changed (remesh, merge, split)
+    integrator.accepts(scene)     # whether it can rebuild for that scene (else the model builds
+                                  #   another from the state: a liquid drop landing on a wall)
     integrator.load(state)        # go on from another state on the same topology (a reset, a poke,
                                   #   a checkpoint), reading its numbers back from `state.held` and
                                   #   `state.extra` (afresh where they are missing); by default a
@@ -40,6 +42,9 @@ class Integrator:
     @property
     def constants(self) -> dict:
         return {}
+
+    def accepts(self, scene) -> bool:
+        return True
 
     def rebuild(self, scene, state) -> None:
         raise NotImplementedError

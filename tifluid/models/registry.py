@@ -60,6 +60,7 @@ class Capabilities:
                                   # without fields takes every value from the nearest old vertex
     box: bool = False             # the [run] box clamps every vertex
     walls: bool = False           # drops rest on [[walls]] at contact angles
+    touchdown: bool = False       # a closed drop reaching a wall lands on it (surgery.touchdown)
     merging: bool = False         # touching droplets become one ([forces] merge)
     splitting: bool = False       # a thinning neck is cut ([forces] split)
     convergence: bool = False     # statics: a convergence test ([run] steps = "converge")

@@ -24,6 +24,8 @@ LONG_EDGE = 2.2  # neck_edges: remesh when an edge is this many times its target
 SHORT_EDGES = 0.3  # ... or when the short edges (2nd percentile) fall to this fraction of theirs (a fresh one: ~0.45)
 REMESH_GROWTH = 4  # a remesh makes at most this many times the droplet's vertices ...
 REMESH_MAX = 20000  # ... and at most this many (remesh_botsch cannot be interrupted: about a second here)
+FEW_LINE_VERTICES = 8  # a model that keeps its resolution (the liquid) keeps at least this many on a line
+                       # (a fresh touchdown's wetted patch has about nine: its line is short, not coarse)
 
 
 class Driver:
@@ -43,7 +45,8 @@ class Driver:
         self._necks: dict = {}  # droplet -> thinnest neck radius at the last look
         self._split_from = 0
         self._parted: set = set()  # id pairs a split made, still touching along their cut
-        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())  # neck refinement's coarsest edge
+        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())
+        self._last_height = None  # a drop on a wall: its mean height at the last look (does it rise?)  # neck refinement's coarsest edge
 
     @property
     def faces(self) -> np.ndarray:
@@ -73,6 +76,8 @@ class Driver:
         merge at a twentieth of an edge), else [forces] merge_gap, in mean edge lengths. Touching
         droplets that cannot merge (merge = false, or a model without merging) stop the run
         (Stopped): they would pass through each other."""
+        if self.touchdowns():
+            return True
         f, top, x, can = self.preset.forces, self.scene.topology, self.state.x, self.model.capabilities
         several = top.n_droplets > 1
         merging = can.merging and f.merge and several
@@ -139,6 +144,64 @@ class Driver:
             moving = tuple(replace(d, velocity=tuple(float(c) for c in u))
                            for d, u in zip(self.scene.droplets, self.integrator.velocities))
             self.scene = self.scene.with_topology(self.scene.topology, moving)  # kept by a checkpoint
+        return True
+
+    def touchdowns(self) -> bool:
+        """Drops meeting walls (a `touchdown` model's: the liquid's; surgery.touchdown does the cuts):
+        - a closed drop within the contact gap of a wall (its merge gap, in mean edges) lands: cut
+          by a plane just above its lowest point into a drop resting on the wall with a small wetted
+          patch (event `touchdown`);
+        - a drop on a wall whose surface comes within WETTING_EDGES of it beyond its line wets it
+          there: the patch grows to where it reached (`wetting`);
+        - a drop on a wall whose line has shrunk below a landing's patch while it rises leaves: its
+          rim closed, moved off by twice the gap (`liftoff`).
+        The model is built again for the new drop, from its state, its momentum the one its φ
+        carries. Several drops, or two walls near at once, stop the run (Stopped): not followed yet."""
+        walls, top, x = self.scene.walls, self.scene.topology, self.state.x
+        if not (walls and self.model.capabilities.touchdown):
+            return False
+        from tifluid.geometry import contact  # scipy: only a scene with walls needs it
+        from tifluid.surgery import touchdown  # trimesh and gpytoolbox: only a landing drop needs them
+
+        edge = float(meshes.edge_lengths(x, top.faces).mean())
+        gap = (self.preset.forces.merge_gap if self.integrator.merge_gap is None else self.integrator.merge_gap) * edge
+        distances = contact.wall_distances(x, [w.point for w in walls], [w.normal for w in walls])
+        loops = top.boundary_loops
+        if loops:  # resting on a wall: does it leave?
+            k = int(np.argmin(np.abs(distances[loops[0]]).max(axis=0)))
+            height = float(distances[:, k].mean())
+            rising = self._last_height is not None and height > self._last_height
+            self._last_height = height
+            line = x[loops[0]]
+            off_line = np.setdiff1d(np.arange(len(x)), loops[0])
+            near = touchdown.WETTING_EDGES * edge
+            if distances[off_line, k].min() <= near:  # its surface reached the wall beyond its line
+                u, g = touchdown.spread_to(x, top.faces, walls[k].point, walls[k].normal, near, edge)
+                offset, kind = np.zeros(3), "wetting"
+            elif not rising or contact.base_radius(line) > touchdown.PATCH_EDGES * edge:
+                return False
+            else:
+                u, g, offset = touchdown.lifted(x, top.faces, walls[k].normal, edge, 2 * gap)
+                kind = "liftoff"
+        else:
+            near = np.flatnonzero(distances.min(axis=0) <= gap)
+            if not len(near):
+                return False
+            if top.n_droplets > 1 or len(near) > 1:
+                raise Stopped(f"a drop reached [[walls]] {int(near[0])} at t = {self.state.time:.6g} s with "
+                              f"{top.n_droplets} drops and {len(near)} walls near: the {self.preset.forces.model} "
+                              "model lands one drop on one wall only", self.state.step)
+            k = int(near[0])
+            u, g, offset = touchdown.landed(x, top.faces, walls[k].point, walls[k].normal, edge)
+            kind = "touchdown"
+        from tifluid.geometry.intersect import nearest_vertices
+
+        source = x + offset  # the old surface moved where the new one lies
+        state = self._carried(u, nearest_vertices(source, u), source)
+        self.events.append({"step": self.state.step, "time": self.state.time, "kind": kind, "wall": int(k),
+                            "ids": [int(top.ids[0])], "vertices": len(u)})
+        self.set_scene(self.scene.with_topology(Topology.join([(g, len(u))], ids=top.ids)), state)
+        self._last_height = None
         return True
 
     def check_walls(self) -> None:
@@ -217,9 +280,9 @@ class Driver:
             # a liquid keeps its starting resolution: remeshing to the current mean, a little longer
             # after each remesh, coarsened a wobbling drop by a third within a dozen remeshes
             edge = self._edge0 if can.keeps_resolution else float(meshes.edge_lengths(v, f).mean())
-            if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices
+            if loops:  # a contact line keeps at least MIN_LINE_VERTICES vertices (a liquid's: FEW_LINE_VERTICES)
                 line = np.linalg.norm(v[loops[0]] - v[np.roll(loops[0], -1)], axis=1).sum()
-                edge = min(edge, line / meshes.MIN_LINE_VERTICES)
+                edge = min(edge, line / (FEW_LINE_VERTICES if can.keeps_resolution else meshes.MIN_LINE_VERTICES))
             # ... within the vertex budget: a uniform mesh of edge h over area A has about 2A/(√3h²)
             budget = min(REMESH_GROWTH * len(v), REMESH_MAX)
             edge = max(edge, float(np.sqrt(2 * metrics.surface_area(v, f) / (np.sqrt(3) * budget))))
@@ -298,7 +361,8 @@ class Driver:
                 "parted": np.array(sorted(sorted(p) for p in self._parted), np.int64).reshape(-1, 2),
                 "neck_droplets": np.array(list(self._necks), np.int64),
                 "neck_radii": np.array(list(self._necks.values()), np.float64),
-                "edge0": np.float64(self._edge0), "limit": np.int64(self.limit)}
+                "edge0": np.float64(self._edge0), "limit": np.int64(self.limit),
+                "last_height": np.array([] if self._last_height is None else [self._last_height], np.float64)}
 
     def restore_events(self, saved: dict) -> None:
         """Take back what `event_state` gave (a checkpoint's: untrusted, so each field is checked;
@@ -323,6 +387,9 @@ class Driver:
         self._split_from, self.limit = int(field("split_from", ())), int(field("limit", ()))
         self._parted = {frozenset(int(i) for i in p) for p in field("parted", (None, 2))}
         self._necks, self._edge0 = {int(d): float(r) for d, r in zip(droplets, radii)}, edge0
+        if "last_height" in saved:  # a drop on a wall's mean height at the last look (a checkpoint from before: none)
+            height = field("last_height", (None,), integer=False)
+            self._last_height = float(height[0]) if len(height) == 1 else None
 
     @property
     def finished(self) -> bool:
@@ -350,9 +417,15 @@ class Driver:
         return bool(self.integrator.converged)
 
     def set_scene(self, scene, state) -> None:
-        """A new topology (remesh, merge, split): the integrator rebuilds, the rows go on. A scene the
+        """A new topology (remesh, merge, split, touchdown, liftoff): the integrator rebuilds (or the
+        model builds another, where it does not accept the scene), the rows go on. A scene the
         model cannot take (too many vertices after a refinement) stops the run as diverged (exit 3):
         the preset was fine, the run went where the model cannot follow."""
+        if not self.integrator.accepts(scene):  # a drop landed on a wall or left it: the model builds another
+            self.integrator.close()
+            self.integrator, state = build.integrator(self.preset, scene, state)  # its momentum its φ's
+            scene = scene.with_topology(scene.topology, tuple(replace(d, velocity=tuple(float(c) for c in v))
+                                                              for d, v in zip(scene.droplets, self.integrator.velocities)))
         self.scene, self.state, self._parts = scene, state, None
         try:
             self.integrator.rebuild(scene, state)

@@ -55,7 +55,7 @@ CONTROLS = (
 MODEL = Model(
     name="liquid", summary="potential flow", label="Liquid", build=factory.build, keys=KEYS,
     capabilities=Capabilities(
-        timed=True, inertia=True, walls=True, fields=("phi",), merging=True, splitting=True, remeshing=True, graded=True,
+        timed=True, inertia=True, walls=True, touchdown=True, fields=("phi",), merging=True, splitting=True, remeshing=True, graded=True,
         keeps_resolution=True, seam_edges=3.0, smoothing=True, own_mode=True, metrics=METRICS,
         report_sections=(ReportSection("liquid", report_section),),
         evolver_note="not run: a liquid's shape is in motion, not at an area minimum", controls=CONTROLS),

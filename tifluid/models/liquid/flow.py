@@ -151,6 +151,10 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         self.rebuild(scene, None)
 
     # ------------------------------------------------------------------ scene and time step
+    def accepts(self, scene) -> bool:
+        """Closed drops only (one resting on a wall is on_wall.WallLiquid's)."""
+        return not len(scene.topology.boundary_vertices)
+
     def rebuild(self, scene, state) -> None:
         """A new topology (or the first): a new DtN, warm started from the state's q where it has
         one; energy0 is kept (a merge turns surface energy into motion), the momenta are the scene's.
@@ -334,7 +338,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
             dt = min(dt, MAX_MOVE * float(lengths.min()) / speed) if speed > 0 else dt
         if self.topology.n_droplets > 1:
             dt = motion.closing_dt(x, self.topology, self.velocities, speeds, dt)
-        return dt
+        return motion.wall_dt(x, w, self.scene.walls, dt) if self.scene.walls else dt
 
     def mesh_velocity(self, x, u) -> np.ndarray:
         """The vertices' velocity w: the fluid's u less (1 − follow) of its tangential part relative
@@ -355,6 +359,8 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         dt = self.step_dt(x, w)
         moved = x + dt * w
         x_new = self.project_volume(moved)
+        if not np.all(np.isfinite(x_new)):
+            raise Diverged("liquid: non-finite positions", state.step)
         gradients = self.surface_gradients(x_new)  # for the pressure and the momentum
         # Bernoulli along the vertices' own path: dφ/dt = ∂φ/∂t + w·u = w·u − ½|u|² − p/ρ
         rate = np.einsum("ij,ij->i", w - 0.5 * u, u) - self.pressure(x_new, phi, q, gradients) / self.rho

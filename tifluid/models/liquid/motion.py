@@ -53,6 +53,18 @@ def closing_dt(x, topology, velocities, speeds, dt: float) -> float:
     return dt
 
 
+def wall_dt(x, w, walls, dt: float) -> float:
+    """`dt`, shortened so that no vertex closes more than CLOSE of its gap to a wall in a step (a
+    touchdown is reached at its gap, never stepped through)."""
+    for wall in walls:
+        gap = wall.distance(x)
+        approach = -(np.asarray(w, np.float64) @ np.asarray(wall.normal, np.float64))
+        closing = (approach > 0) & (gap > 0)
+        if closing.any():
+            dt = min(dt, CLOSE * float((gap[closing] / approach[closing]).min()))
+    return dt
+
+
 def energy_factor(relative: float, total: float, ceiling: float) -> float:
     """The factor c ∈ [0, 1] on the relative motion's potential (its kinetic energy goes as c²) that
     brings the `total` energy down to `ceiling`: 1 where it is at or below it already."""

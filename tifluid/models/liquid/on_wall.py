@@ -26,12 +26,13 @@ import numpy as np
 import scipy.sparse as sp
 
 from tifluid.core.errors import BadInput
-from tifluid.core.scene import Droplet, Scene
+from tifluid.core.scene import Droplet, Scene, Wall
 from tifluid.core.state import State
 from tifluid.core.topology import Topology
 from tifluid.geometry import contact, operators
 from tifluid.kernels import surface
 from tifluid.models import Integrator
+from tifluid.models.liquid import motion
 from tifluid.models.liquid.flow import Liquid
 from tifluid.models.liquid.mirror import Mirror
 from tifluid.models.liquid.shape import centroid, projected_to_volumes
@@ -45,6 +46,7 @@ class MirroredLiquid(Liquid):
         self.mirror, self.pinned, self.theta = mirror, bool(pinned), float(contact_angle)
         self.cos = math.cos(math.radians(self.theta))
         self.mode_axis = tuple(mirror.normal)
+        self.wall = Wall(tuple(mirror.point), tuple(mirror.normal))
         super().__init__(scene, **kwargs)
 
     def surface_gradients(self, x) -> tuple:
@@ -95,6 +97,12 @@ class MirroredLiquid(Liquid):
             w = w + (share / np.maximum(np.einsum("ij,ij->i", gv, gv), 1e-300))[:, None] * gv
             w[line] = 0.0
         return w
+
+    def step_dt(self, x, w) -> float:
+        """Liquid's dt, short enough that no vertex off the line closes more than half its gap to
+        the wall in a step (the mirror plane is a wall for the free half)."""
+        n = self.mirror.n
+        return motion.wall_dt(x[:n], w[:n], (self.wall,), super().step_dt(x, w))
 
     def project_volume(self, x) -> np.ndarray:
         fixed = self.mirror.line if self.pinned else None
@@ -163,6 +171,10 @@ class WallLiquid(Integrator):
         state.held = dict(mirrored.held) | {"mirror.x": mirrored.x, "mirror.phi": mirrored.phi}
 
     # ------------------------------------------------------------------ the integrator interface
+    def accepts(self, scene) -> bool:
+        """A drop resting on a wall (an open mesh), not a closed one."""
+        return bool(len(scene.topology.boundary_vertices))
+
     def rebuild(self, scene, state) -> None:
         inner_scene = self._mirror_scene(scene, state.x)
         self.inner.mirror = self.mirror

@@ -22,7 +22,7 @@ from scipy.optimize import curve_fit
 from tifluid.geometry.meshes import equal_volume_area, equal_volume_radius
 from tifluid.models.liquid.flow import lamb_decay_rate, rayleigh_period
 
-TOPOLOGY_EVENTS = ("merge", "split")
+TOPOLOGY_EVENTS = ("merge", "split", "touchdown", "liftoff")
 MIN_SPAN = 0.75  # periods of samples needed to state a measured period (two zero crossings)
 
 
