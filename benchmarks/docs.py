@@ -4,7 +4,8 @@ Writes into docs/ (or the folder given): `paper-first.png` and `paper-last.png` 
 preset's first and last frames, as `tifluid run presets/paper.toml` renders them), `presets.png`
 (the final frame of every shipped run preset, side by side, labelled in the README's order) and
 `glass.png` (the paper's final drop ray-traced as water in front of the checker), one labelled
-contact sheet per physics group (`tension.png`, `walls.png`, `liquid.png`: see PHYSICS); then
+contact sheet per physics group (`tension.png`, `walls.png`, `liquid.png`, the `bounce.png` strip:
+see PHYSICS); then
 prints the README's shape table (Markdown) on stdout. `tests/test_readme.py` reruns that table.
 `python -m tifluid_bench.docs --table` prints the table alone (no pictures: a few seconds).
 `python -m tifluid_bench.docs --sweeps` runs each sweep of SWEEPS as `tifluid sweep NAME` on 2
@@ -46,6 +47,10 @@ PHYSICS = {
                    ("wobble-viscous", "1/2 period"),  # as wobble, smaller
                    ("collide", 0.16),  # coalescing: the bridge between them widening
                    ("pinch", 0.015)],  # end bulbs, necks thinning (they break at about 20 ms)
+    "bounce.png": [("bounce", 0.003),  # squashed on the wall
+                   ("bounce", 0.0065),  # recoiling, stretched up
+                   ("bounce", 0.0097),  # its line shrunk to a point: lifting off
+                   ("bounce", 0.014)],  # away, wobbling
 }
 PICTURES = ("paper-first.png", "paper-last.png", "glass.png", "presets.png", *PHYSICS)  # what main writes
 SWEEPS = ("sweep-rayleigh", "sweep-wetting", "sweep-topology")  # --sweeps: each one's sweep.png as NAME.png

@@ -199,3 +199,16 @@ def test_the_bounces_contact_time_is_richard_clanet_and_queres(tmp_path):
     first, last = rows(out)[0], rows(out)[-1]
     assert 0 < float(last["com_velocity_z"]) <= -float(first["com_velocity_z"])
     assert abs(float(last["energy_total"]) / float(first["energy_total"]) - 1) <= 0.01
+
+
+def test_the_report_states_the_bounces_contact_time_against_richard_clanet_and_quere():
+    from tifluid.models.liquid import report
+    from tifluid.report.runs import simulate
+
+    preset = presets.load("bounce", BOUNCE + ["run.duration=0.0085"])
+    run = simulate(preset)
+    found = report.liquid(run, preset, ("energy.png", "modes.png"))
+    kinds = {e["kind"]: e["time"] for e in reversed(run.events)}
+    assert found["contact_time"] == pytest.approx(kinds["liftoff"] - kinds["touchdown"], rel=1e-12)
+    assert found["contact_time_reference"] == pytest.approx(2.6 * np.sqrt(RHO * 1e-9 / GAMMA), rel=1e-6)
+    assert any("Richard, Clanet & Quéré" in line for line in found["section"]["lines"])

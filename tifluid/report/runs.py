@@ -19,6 +19,7 @@ import numpy as np
 from tifluid.io import evolver
 from tifluid.geometry import meshes
 from tifluid.io.progress import progress_bar
+from tifluid.sim import build
 from tifluid.sim.driver import Driver
 from tifluid.core.errors import Diverged, Stopped
 from tifluid.models import registry
@@ -69,12 +70,13 @@ def _shape(driver) -> Shape:
 
 
 def _rows(driver) -> list:
-    """Driver rows with each droplet's own enclosed volume (`droplet_volume`, from its mesh: a
-    model's `volume` column may be the scene's), lowest id first."""
+    """Driver rows with each droplet's own enclosed volume (`droplet_volume`, from its mesh, a drop
+    on a wall's with its base: a model's `volume` column may be the scene's), lowest id first."""
     top, x = driver.scene.topology, driver.state.x
     rows = driver.rows()
+    resting = set(top.droplet[top.boundary_vertices].tolist())  # open, on a wall: closed by its base
     for d, row in enumerate(rows):
-        row["droplet_volume"] = meshes.signed_volume(*top.droplet_mesh(d, x))
+        row["droplet_volume"] = (build.closed_volume if d in resting else meshes.signed_volume)(*top.droplet_mesh(d, x))
         row.setdefault("time", driver.state.time)
     return sorted(rows, key=lambda r: r["droplet"])
 

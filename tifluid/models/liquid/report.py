@@ -140,11 +140,29 @@ def liquid(run, preset, plot_paths: tuple) -> dict:
             out["rate_error"] = out["fit_rate"] / lamb - 1
             lines.append(f"Lamb's decay rate (l−1)(2l+1)ν/R² for ν = {f.viscosity:g} m²/s: {lamb:.4g} /s; "
                          f"measured {out['fit_rate']:.4g} /s ({_pct(out['fit_rate'], lamb)}).")
+    lines += _contact(run, f, out)
     energy, modes = plot_paths
     out["section"] = {"title": "Liquid: energies and modes over time", "lines": lines, "table": None,
                       "images": [(energy, "kinetic, surface and total energy over simulated time"),
                                  (modes, f"mode amplitudes ε_2, ε_3{f', ε_{l}' if l > 3 else ''}; lines at multiples of T_{l}")]}
     return out
+
+
+def _contact(run, fluid, out: dict) -> list:
+    """A drop that touched down on a wall and lifted off: its contact time (the first touchdown to
+    the lift-off after it) against Richard, Clanet & Quéré's 2.6·√(ρR³/γ) (Nature 417, 811, 2002),
+    R the volume radius of the drop at the start; into `out` too."""
+    events = [e for e in run.events if e.get("kind") in ("touchdown", "liftoff")]
+    down = next((e for e in events if e["kind"] == "touchdown"), None)
+    up = next((e for e in events if e["kind"] == "liftoff" and down and e["time"] > down["time"]), None)
+    if up is None:
+        return []
+    radius = equal_volume_radius(abs(run.rows[0][0]["droplet_volume"]))
+    reference = 2.6 * math.sqrt(fluid.density * radius**3 / fluid.surface_tension)
+    out["contact_time"], out["contact_time_reference"] = up["time"] - down["time"], reference
+    return [f"It touched down on wall {down['wall']} at t = {down['time']:.4g} s and lifted off at {up['time']:.4g} s: "
+            f"a contact time of {out['contact_time']:.4g} s against Richard, Clanet & Quéré's 2.6√(ρR³/γ) = "
+            f"{reference:.4g} s for R = {radius:.4g} m ({_pct(out['contact_time'], reference)})."]
 
 
 # ------------------------------------------------------------------------------------------
