@@ -117,8 +117,9 @@ def bounce(tmp: Path) -> str:
             f"{status.get('message', '')}")
 
 
-def step_cost(blocks: int = 5, steps: int = 10) -> str:
-    """Best block of `steps` steps: sessile-wobble's step against the closed mirrored drop's."""
+def step_cost(blocks: int = 5, steps: int = 10) -> dict:
+    """Best block of `steps` steps: sessile-wobble's step against the closed mirrored drop's, in ms
+    ("wall_ms", "closed_ms"), with the vertex counts ("free", "mirrored") and their "ratio"."""
     from tifluid.config import presets
     from tifluid.core.scene import Droplet, Scene
     from tifluid.core.state import State
@@ -139,14 +140,20 @@ def step_cost(blocks: int = 5, steps: int = 10) -> str:
             for _ in range(steps):
                 step()
             best[key] = min(best[key], (time.perf_counter() - start) / steps)
-    return (f"step cost: sessile-wobble ({mirror.n} free-surface vertices) {1e3 * best['wall']:.1f} ms, the closed "
-            f"mirrored drop ({len(x2)} vertices) {1e3 * best['closed']:.1f} ms: {best['wall'] / best['closed']:.2f}x")
+    return {"wall_ms": 1e3 * best["wall"], "closed_ms": 1e3 * best["closed"], "free": mirror.n, "mirrored": len(x2),
+            "ratio": best["wall"] / best["closed"]}
+
+
+def cost_line(c: dict) -> str:
+    return (f"sessile-wobble ({c['free']} free-surface vertices) {c['wall_ms']:.1f} ms, the closed mirrored drop "
+            f"({c['mirrored']} vertices) {c['closed_ms']:.1f} ms: {c['ratio']:.2f}x (target ≤ 1.2x)")
 
 
 if __name__ == "__main__":
     asked = sys.argv[1:] or ["wobble", "pinned", "spread", "bounce", "cost"]
     with tempfile.TemporaryDirectory(prefix="tifluid-bench-walls-") as tmp:
         jobs = {"wobble": lambda: wobble(Path(tmp)), "pinned": lambda: wobble(Path(tmp), pinned=True),
-                "spread": lambda: spread(Path(tmp)), "bounce": lambda: bounce(Path(tmp)), "cost": step_cost}
+                "spread": lambda: spread(Path(tmp)), "bounce": lambda: bounce(Path(tmp)),
+                "cost": lambda: "step cost: " + cost_line(step_cost())}
         for name in asked:
             print(jobs[name](), flush=True)

@@ -4,6 +4,8 @@
   problem (tifluid_bench.bench_tension);
 - liquid: ms per step at 642 and 2562 vertices, DtN errors on the unit sphere, Rayleigh periods
   (tifluid_bench.bench_liquid);
+- the liquid on a wall: a step of sessile-wobble against the closed drop it mirrors
+  (tifluid_bench.bench_liquid_walls);
 - merging: a merge at rest, as a whole `tifluid run merge`.
 """
 from __future__ import annotations
@@ -27,6 +29,10 @@ def measure(quick: bool, log) -> dict:
     out["liquid_steps"] = [bench_liquid.step_ms(n) for n in (642, 2562)]
     out["dtn"] = [bench_liquid.dtn_errors(n) for n in ((642,) if quick else (642, 2562))]
     out["rayleigh"] = [bench_liquid.rayleigh(642, l) for l in (2, 3)]
+    log("liquid on a wall: a step against the closed drop it mirrors")
+    from tifluid_bench import bench_liquid_walls
+
+    out["wall_step"] = bench_liquid_walls.step_cost()
     log("merge at rest, whole run")
     out["merge_run_s"] = _run_s("merge")
     log("sweep-wetting: --workers 1, then a 2-worker LocalCluster")
@@ -74,6 +80,11 @@ def lines(result: dict) -> list:
         rows.append((f"Rayleigh period l = {r['l']}, {r['vertices']} vertices, ε = 0.03",
                      f"{100 * r['period_error']:+.2f} % (energy drift {100 * r['energy_drift_end']:.2f} % of the "
                      f"oscillation energy, volume {r['volume_drift']:.0e})"))
+    if "wall_step" in result:
+        from tifluid_bench.bench_liquid_walls import cost_line
+
+        rows.append(("liquid on a wall, a step against the closed mirrored drop's, best of alternating blocks",
+                     cost_line(result["wall_step"])))
     if "merge_run_s" in result:
         m = result["merge_run_s"]
         rows.append(("`merge` preset end to end (two drops unite and round, no frames)",
