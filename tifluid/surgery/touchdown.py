@@ -21,26 +21,32 @@ PATCH_EDGES = 1.5  # the wetted patch's radius at touchdown, in mean edge length
 WETTING_EDGES = 0.05  # a drop on a wall whose surface comes this close to it beyond its line wets it there
 
 
+def above(x, faces, point, normal, height: float):
+    """(v, f): the part of the mesh more than `height` in front of the wall through `point` (unit
+    `normal`), its cut rim (the new vertices, one per edge it crossed) moved onto the wall."""
+    import trimesh  # only a landing drop needs it
+    from trimesh.intersections import slice_faces_plane
+
+    n = np.asarray(normal, np.float64)
+    v, f, _ = slice_faces_plane(np.asarray(x, np.float64), np.asarray(faces, np.int64), plane_normal=n,
+                                plane_origin=np.asarray(point) + height * n)
+    kept = trimesh.Trimesh(v, f, process=True)  # the cut's vertices, one per face it crossed, merged
+    kept.remove_unreferenced_vertices()
+    v, f = np.array(kept.vertices, np.float64), np.array(kept.faces, np.int64)
+    rim = (v - point) @ n <= height + 1e-12 * float(np.abs(v - point).max())  # on the cut, to roundoff
+    v[rim] -= np.outer((v[rim] - point) @ n, n)
+    return v, f
+
+
 def landed(x, faces, point, normal, edge: float):
     """(x', faces', offset): the closed drop (x, faces) cut and moved onto the wall through `point`
     with unit `normal` (into the liquid), remeshed at `edge`; `offset` is the move along the normal
     (the old surface moved by it is where the new one lies, for carrying its fields)."""
-    import trimesh  # only a landing drop needs it
-    from trimesh.intersections import slice_faces_plane
-
     x, n = np.asarray(x, np.float64), np.asarray(normal, np.float64)
-    height = (x - point) @ n
     radius = equal_volume_radius(abs(signed_volume(x, faces)))
-    cut = float(height.min() + (PATCH_EDGES * edge) ** 2 / (2 * radius))
-    v, f, _ = slice_faces_plane(x, np.asarray(faces, np.int64), plane_normal=n, plane_origin=np.asarray(point) + cut * n)
-    kept = trimesh.Trimesh(v, f, process=True)  # the cut's vertices, one per face it crossed, merged
-    kept.remove_unreferenced_vertices()
-    v, f = np.array(kept.vertices, np.float64), np.array(kept.faces, np.int64)
+    cut = float(((x - point) @ n).min() + (PATCH_EDGES * edge) ** 2 / (2 * radius))
     offset = -cut * n
-    v = v + offset
-    rim = np.abs((v - point) @ n) <= 1e-9 * radius
-    v[rim] -= np.outer((v[rim] - point) @ n, n)
-    u, g, _ = upkeep.remesh(v, f, edge)
+    u, g, _ = upkeep.remesh(*above(x + offset, faces, point, n, 0.0), edge)  # moved down first: cut at the wall
     return u, g, offset
 
 
@@ -56,19 +62,8 @@ def lifted(x, faces, normal, edge: float, lift: float):
 
 
 def spread_to(x, faces, point, normal, height: float, edge: float):
-    """(x', faces'): the drop resting on the wall with what lies below `height` over the wall cut away
-    (its surface came that close to the wall beyond its line) and the cut's rim put on the wall:
-    the wetted patch grows to where the surface reached, remeshed at `edge`."""
-    import trimesh
-    from trimesh.intersections import slice_faces_plane
-
-    n = np.asarray(normal, np.float64)
-    v, f, _ = slice_faces_plane(np.asarray(x, np.float64), np.asarray(faces, np.int64), plane_normal=n,
-                                plane_origin=np.asarray(point) + height * n)
-    kept = trimesh.Trimesh(v, f, process=True)
-    kept.remove_unreferenced_vertices()
-    v, f = np.array(kept.vertices, np.float64), np.array(kept.faces, np.int64)
-    rim = (v - point) @ n <= height * (1 + 1e-9)
-    v[rim] -= np.outer((v[rim] - point) @ n, n)
-    u, g, _ = upkeep.remesh(v, f, edge)
+    """(x', faces'): the drop resting on the wall with what lies below `height` over the wall cut
+    away (its surface came that close to the wall beyond its line), the cut's rim put on the wall:
+    the wetted patch grows to where the surface reached; remeshed at `edge`."""
+    u, g, _ = upkeep.remesh(*above(x, faces, point, normal, height), edge)
     return u, g
