@@ -110,8 +110,8 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
 
     surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
     None for cfl × the capillary limit; filter ∈ [0, 1) (0: off). `rotation` is refused: potential
-    flow carries no vorticity. Walls are obstacles here (the driver stops a drop that reaches
-    one); a drop resting on a wall is `on_wall.WallLiquid`'s.
+    flow carries no vorticity. Closed drops only: one that reaches a wall lands on it (the driver's
+    touchdown), and a drop resting on a wall is `on_wall.WallLiquid`'s.
     """
 
     converged = False
