@@ -54,12 +54,17 @@ def ritz_pinned_period(radius: float = R, surface_tension: float = GAMMA, densit
     return 2 * period(top) - period(top // 2)
 
 
-def run(name: str, out: Path, *sets: str) -> list:
-    """`tifluid run NAME` in a fresh process (no frames), run to its end: its metrics rows, as floats."""
+def launched(name: str, out: Path, *sets: str) -> dict:
+    """`tifluid run NAME` in a fresh process (no frames): its run.json."""
     args = [a for s in ("output.frames=false", "output.video=false", *sets) for a in ("--set", s)]
-    subprocess.run([sys.executable, "-m", "tifluid", "run", name, "--out", str(out), "--quiet", *args], check=True,
-                   stdout=subprocess.DEVNULL)
-    status = json.loads((out / "run.json").read_text())["status"]
+    subprocess.run([sys.executable, "-m", "tifluid", "run", name, "--out", str(out), "--quiet", *args],
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    return json.loads((out / "run.json").read_text())
+
+
+def run(name: str, out: Path, *sets: str) -> list:
+    """`launched`, run to its end: its metrics rows, as floats."""
+    status = launched(name, out, *sets)["status"]
     if status != "done":
         raise SystemExit(f"{name}: the run ended {status}, not done")
     with open(out / "metrics.csv") as f:
@@ -103,18 +108,13 @@ def bounce(tmp: Path) -> str:
     reference = 2.6 * np.sqrt(RHO * R_DROP**3 / GAMMA)
     speed_in, speed_out = -rows[0]["com_velocity_z"], rows[-1]["com_velocity_z"]
     energy, volume = column(rows, "energy_total"), column(rows, "volume")
-    out = tmp / "bounce-fast"
-    fast = subprocess.run([sys.executable, "-m", "tifluid", "run", "bounce", "--out", str(out), "--quiet",
-                           "--set", "droplets.0.velocity=[0, 0, -0.3]", "--set", "output.frames=false",
-                           "--set", "output.video=false"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    status = json.loads((out / "run.json").read_text())
+    fast = launched("bounce", tmp / "bounce-fast", "droplets.0.velocity=[0, 0, -0.3]")
     return (f"bounce (1 mm, {speed_in:.2g} m/s, 170°): contact time {1e3 * contact:.2f} ms against 2.6·√(ρR³/γ) = "
             f"{1e3 * reference:.2f} ms ({100 * (contact / reference - 1):+.1f}%); leaves at {speed_out:.4f} m/s "
             f"(restitution {speed_out / speed_in:.2f}); volume drift {np.abs(volume / volume[0] - 1).max():.1e}; "
             f"energy {100 * (energy[-1] / energy[0] - 1):+.2f}%; "
             f"{sum(e['kind'] == 'touchdown' for e in events)} touchdowns, {sum(e['kind'] == 'liftoff' for e in events)} "
-            f"lift-offs. At 0.3 m/s: exit {fast.returncode}, {status['status']} at step {status['step']}: "
-            f"{status.get('message', '')}")
+            f"lift-offs. At 0.3 m/s: {fast['status']} at step {fast['step']}: {fast.get('message', '')}")
 
 
 def step_cost(blocks: int = 5, steps: int = 10) -> dict:

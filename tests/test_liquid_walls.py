@@ -89,6 +89,11 @@ def test_a_pinned_line_stays_and_rings_faster_at_the_ritz_period():
     assert period < rayleigh_l2() and abs(period / reference - 1) <= 0.05
 
 
+def run(name: str, out, sets) -> int:
+    """`tifluid run NAME --out OUT --quiet --set …`: its exit code."""
+    return main(["run", name, "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]])
+
+
 def rows(folder):
     with open(folder / "metrics.csv") as f:
         return list(csv.DictReader(f))
@@ -97,7 +102,7 @@ def rows(folder):
 def test_a_hemisphere_on_a_60_degree_wall_spreads_at_youngs_angle_and_loses_energy(tmp_path):
     out = tmp_path / "spread"
     sets = SMALL + ["run.duration=0.25", "output.fps=100", "output.frames=false", "output.video=false"]
-    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 0
+    assert run("spread", out, sets) == 0
     found = rows(out)
     t = np.array([float(r["time"]) for r in found])
     angle = np.array([float(r["wall0_contact_angle"]) for r in found])
@@ -120,7 +125,7 @@ def test_a_hemisphere_on_a_60_degree_wall_spreads_at_youngs_angle_and_loses_ener
 ])
 def test_bad_contact_lines_are_one_line(sets, words, tmp_path, capsys):
     out = tmp_path / "bad"
-    assert main(["run", "sessile-wobble", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 2
+    assert run("sessile-wobble", out, sets) == 2
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1 and not out.exists()
 
@@ -131,7 +136,7 @@ def test_a_drop_spreading_thin_without_remeshing_stops_with_a_status_not_a_trace
     necks (it is open: the neck finder's solid would refuse it, and the run would end "failed")."""
     out = tmp_path / "thin"
     sets = SMALL + ["walls.0.contact_angle=30", "run.duration=0.6", "output.frames=false", "output.video=false"]
-    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 3
+    assert run("spread", out, sets) == 3
     assert json.loads((out / "run.json").read_text())["status"] == "diverged"
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
 
@@ -141,7 +146,7 @@ def test_a_drop_spreading_on_a_30_degree_wall_is_remeshed_with_its_line_and_volu
     out = tmp_path / "thin"
     sets = SMALL + ["walls.0.contact_angle=30", 'forces.upkeep="remesh"', "run.duration=0.32", "output.fps=100",
                     "output.frames=false", "output.video=false"]
-    assert main(["run", "spread", "--out", str(out), "--quiet", *[a for s in sets for a in ("--set", s)]]) == 0
+    assert run("spread", out, sets) == 0
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "done" and "remesh" in [e["kind"] for e in record["events"]]
     volume = np.array([float(r["volume"]) for r in rows(out)])
@@ -174,7 +179,7 @@ def test_a_landing_drop_touches_down_at_the_gap_with_its_volume_and_energy():
 
 def test_a_gentle_landing_on_a_repellent_wall_bounces_off_as_one_drop(tmp_path):
     out = tmp_path / "bounce"
-    assert main(["run", "bounce", "--out", str(out), "--quiet", *[a for s in BOUNCE for a in ("--set", s)]]) == 0
+    assert run("bounce", out, BOUNCE) == 0
     record = json.loads((out / "run.json").read_text())
     kinds = [e["kind"] for e in record["events"] if e["kind"] in ("touchdown", "liftoff")]
     assert kinds[:2] == ["touchdown", "liftoff"] and kinds[-1] == "liftoff"
@@ -191,8 +196,7 @@ def test_the_bounces_contact_time_is_richard_clanet_and_queres(tmp_path):
     """2.6·√(ρR³/γ) (Nature 417, 811, 2002), within 20%, at the shipped 642 vertices; the drop leaves
     as one, at most as fast as it came and with its energy (inviscid) within 1%."""
     out = tmp_path / "bounce"
-    assert main(["run", "bounce", "--out", str(out), "--quiet", "--set", "output.frames=false",
-                 "--set", "output.video=false"]) == 0
+    assert run("bounce", out, ["output.frames=false", "output.video=false"]) == 0
     events = json.loads((out / "run.json").read_text())["events"]
     times = {e["kind"]: e["time"] for e in reversed(events)}
     assert abs((times["liftoff"] - times["touchdown"]) / (2.6 * np.sqrt(RHO * 1e-9 / GAMMA)) - 1) <= 0.2

@@ -182,6 +182,11 @@ class Topology:
         return np.unique(self.boundary_edges)
 
     @cached_property
+    def open_droplets(self) -> frozenset:
+        """The droplets whose mesh has a rim (resting on a wall)."""
+        return frozenset(self.droplet[self.boundary_vertices].tolist())
+
+    @cached_property
     def boundary_loops(self) -> tuple:
         """`boundary_loops` of this topology: each rim as an ordered vertex loop; () if closed."""
         return boundary_loops(self.faces)

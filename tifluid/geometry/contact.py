@@ -78,6 +78,20 @@ def wetted_area_gradient(p, normal) -> np.ndarray:
     return 0.5 * np.cross(np.asarray(normal, np.float64), np.roll(p, 1, axis=0) - np.roll(p, -1, axis=0))
 
 
+def onto_plane(x, rows, point, normal) -> np.ndarray:
+    """A copy of x with its `rows` projected exactly onto the plane through `point` (unit `normal`)."""
+    x = np.array(x, copy=True)
+    x[rows] -= np.outer((x[rows] - point) @ normal, normal).astype(x.dtype)
+    return x
+
+
+def along_plane(v, rows, normal) -> np.ndarray:
+    """A float64 copy of v with its `rows` projected into the plane of unit `normal`."""
+    v = np.array(v, np.float64, copy=True)
+    v[rows] -= np.outer(v[rows] @ normal, normal)
+    return v
+
+
 def wall_distances(x, points, normals) -> np.ndarray:
     """(N, K) each vertex's signed distance from each wall's plane (`points` and unit `normals`
     into the liquid, (K, 3) each): negative behind the wall."""

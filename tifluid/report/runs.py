@@ -74,9 +74,9 @@ def _rows(driver) -> list:
     on a wall's with its base: a model's `volume` column may be the scene's), lowest id first."""
     top, x = driver.scene.topology, driver.state.x
     rows = driver.rows()
-    resting = set(top.droplet[top.boundary_vertices].tolist())  # open, on a wall: closed by its base
-    for d, row in enumerate(rows):
-        row["droplet_volume"] = (build.closed_volume if d in resting else meshes.signed_volume)(*top.droplet_mesh(d, x))
+    for d, row in enumerate(rows):  # a drop on a wall: closed by its base
+        row["droplet_volume"] = (build.closed_volume if d in top.open_droplets else meshes.signed_volume)(
+            *top.droplet_mesh(d, x))
         row.setdefault("time", driver.state.time)
     return sorted(rows, key=lambda r: r["droplet"])
 

@@ -45,8 +45,8 @@ class Driver:
         self._necks: dict = {}  # droplet -> thinnest neck radius at the last look
         self._split_from = 0
         self._parted: set = set()  # id pairs a split made, still touching along their cut
-        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())
-        self._last_height = None  # a drop on a wall: its mean height at the last look (does it rise?)  # neck refinement's coarsest edge
+        self._edge0 = float(meshes.edge_lengths(state.x, scene.topology.faces).mean())  # neck refinement's coarsest edge
+        self._last_height = None  # a drop on a wall: its mean height at the last look (does it rise?)
 
     @property
     def faces(self) -> np.ndarray:
@@ -141,9 +141,7 @@ class Driver:
         if event["kind"] == "split" and can.inertia:  # the pieces share the momentum as their φ does
             self.state.held = {}  # the pieces start afresh: momenta from their φ, the energy check again
             self.integrator.load(self.state)
-            moving = tuple(replace(d, velocity=tuple(float(c) for c in u))
-                           for d, u in zip(self.scene.droplets, self.integrator.velocities))
-            self.scene = self.scene.with_topology(self.scene.topology, moving)  # kept by a checkpoint
+            self.scene = self._moving(self.scene)  # kept by a checkpoint
         return True
 
     def touchdowns(self) -> bool:
@@ -176,8 +174,8 @@ class Driver:
             off_line = np.setdiff1d(np.arange(len(x)), loops[0])
             near = touchdown.WETTING_EDGES * edge
             if distances[off_line, k].min() <= near:  # its surface reached the wall beyond its line
-                u, g = touchdown.spread_to(x, top.faces, walls[k].point, walls[k].normal, near, edge)
-                offset, kind = np.zeros(3), "wetting"
+                u, g, offset = touchdown.spread_to(x, top.faces, walls[k].point, walls[k].normal, near, edge)
+                kind = "wetting"
             elif not rising or contact.base_radius(line) > touchdown.PATCH_EDGES * edge:
                 return False
             else:
@@ -424,8 +422,7 @@ class Driver:
         if not self.integrator.accepts(scene):  # a drop landed on a wall or left it: the model builds another
             self.integrator.close()
             self.integrator, state = build.integrator(self.preset, scene, state)  # its momentum its φ's
-            scene = scene.with_topology(scene.topology, tuple(replace(d, velocity=tuple(float(c) for c in v))
-                                                              for d, v in zip(scene.droplets, self.integrator.velocities)))
+            scene = self._moving(scene)
         self.scene, self.state, self._parts = scene, state, None
         try:
             self.integrator.rebuild(scene, state)
@@ -433,6 +430,11 @@ class Driver:
             raise TopologyError(f"after a merge, split or remesh at step {state.step}: {exc}", state.step) from None
         self._reestimate_limit()
         self.previous = state.x.copy()
+
+    def _moving(self, scene):
+        """`scene` with each droplet's velocity the integrator's (the momentum its φ carries)."""
+        return scene.with_topology(scene.topology, tuple(replace(d, velocity=tuple(float(c) for c in v))
+                                                         for d, v in zip(scene.droplets, self.integrator.velocities)))
 
     def _droplet_parts(self):
         """Per droplet: (vertex slice, faces renumbered from 0, its edges, its rims), cached per topology."""

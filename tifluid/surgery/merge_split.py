@@ -323,9 +323,8 @@ def necks(x, topology: Topology, min_radius: float) -> list:
     the normals alone then tip the plane along it."""
     x = np.asarray(x, np.float64)
     out = []
-    resting = set(topology.droplet[topology.boundary_vertices].tolist())  # open, on a wall: not cut here
     for d in range(topology.n_droplets):
-        if d in resting:
+        if d in topology.open_droplets:  # resting on a wall: not cut here
             continue
         v, f = topology.droplet_mesh(d, x)
         thick = inward_thickness(v, f, 2 * min_radius)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from tifluid.core.topology import boundary_loops
+from tifluid.geometry.contact import onto_plane
 from tifluid.geometry.meshes import equal_volume_radius, signed_volume
 from tifluid.surgery import upkeep
 
@@ -34,8 +35,7 @@ def above(x, faces, point, normal, height: float):
     kept.remove_unreferenced_vertices()
     v, f = np.array(kept.vertices, np.float64), np.array(kept.faces, np.int64)
     rim = (v - point) @ n <= height + 1e-12 * float(np.abs(v - point).max())  # on the cut, to roundoff
-    v[rim] -= np.outer((v[rim] - point) @ n, n)
-    return v, f
+    return onto_plane(v, rim, point, n), f
 
 
 def landed(x, faces, point, normal, edge: float):
@@ -62,8 +62,8 @@ def lifted(x, faces, normal, edge: float, lift: float):
 
 
 def spread_to(x, faces, point, normal, height: float, edge: float):
-    """(x', faces'): the drop resting on the wall with what lies below `height` over the wall cut
+    """(x', faces', offset 0): the drop resting on the wall with what lies below `height` over the wall cut
     away (its surface came that close to the wall beyond its line), the cut's rim put on the wall:
     the wetted patch grows to where the surface reached; remeshed at `edge`."""
     u, g, _ = upkeep.remesh(*above(x, faces, point, normal, height), edge)
-    return u, g
+    return u, g, np.zeros(3)

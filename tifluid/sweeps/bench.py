@@ -10,7 +10,7 @@ import tempfile
 from pathlib import Path
 
 from tifluid.core.errors import TifluidError
-from tifluid.sweeps import spec
+from tifluid.sweeps import engine, spec
 
 OVERHEAD_TARGET_S = 0.5  # the issue's bound on the cluster run's overhead per point
 # the machine's own ceiling for two processes: one memory-bound numpy loop, alone and two at once
@@ -44,7 +44,7 @@ def speedup(sweep: str = "sweep-wetting", workers: int = 2, repeats: int = 3) ->
 def machine_ceiling(workers: int = 2) -> float:
     """How much faster `workers` copies of a memory-bound numpy loop (CEILING_LOOP, one BLAS
     thread each) finish than one after another: this machine's own ceiling for a sweep's speed-up."""
-    env = dict(os.environ, **{name: "1" for name in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")})
+    env = dict(os.environ, **engine.blas_env(1))
 
     def start():
         return subprocess.Popen([sys.executable, "-c", CEILING_LOOP], stdout=subprocess.PIPE, text=True, env=env)

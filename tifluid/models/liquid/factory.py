@@ -19,7 +19,7 @@ def build(preset, scene, state):
     keywords = dict(dtype=runtime.DTYPES[r.dtype], surface_tension=fl.surface_tension, density=fl.density,
                     viscosity=fl.viscosity, dt=r.dt, cfl=r.cfl, filter=fl.filter, follow=preset.forces.follow,
                     contact_gap=preset.forces.contact_gap)
-    if len(scene.topology.boundary_vertices):  # open: a drop resting on a wall
+    if scene.topology.open_droplets:  # a drop resting on a wall
         from tifluid.models.liquid.on_wall import WallLiquid
 
         liquid = WallLiquid(scene, state.x, **keywords)

@@ -153,7 +153,7 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
     # ------------------------------------------------------------------ scene and time step
     def accepts(self, scene) -> bool:
         """Closed drops only (one resting on a wall is on_wall.WallLiquid's)."""
-        return not len(scene.topology.boundary_vertices)
+        return not scene.topology.open_droplets
 
     def rebuild(self, scene, state) -> None:
         """A new topology (or the first): a new DtN, warm started from the state's q where it has

@@ -12,8 +12,14 @@ of the vertices off the line. Faces: the free surface's, then their reflections,
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
+import scipy.sparse as sp
+
+from tifluid.core.topology import edges
+from tifluid.geometry.contact import along_plane, onto_plane
+from tifluid.geometry.operators import vertex_adjacency
 
 
 def reflected(x, point, normal) -> np.ndarray:
@@ -33,21 +39,21 @@ class Mirror:
     point: np.ndarray
     normal: np.ndarray
 
-    @property
+    @cached_property
     def off_line(self) -> np.ndarray:
         """The free surface's vertices off the line, in order: the ones reflected."""
         keep = np.ones(self.n, bool)
         keep[self.line] = False
         return np.flatnonzero(keep)
 
-    @property
+    @cached_property
     def image(self) -> np.ndarray:
         """(N,) each free vertex's mirror vertex: itself on the line, N + k for the k-th off it."""
         out = np.arange(self.n)
         out[self.off_line] = self.n + np.arange(len(self.off_line))
         return out
 
-    @property
+    @cached_property
     def mirrored_faces(self) -> np.ndarray:
         """The closed mesh's faces: the free surface's, then their reflections turned over."""
         image = self.image[self.faces]
@@ -66,12 +72,18 @@ class Mirror:
 
     def onto_plane(self, x) -> np.ndarray:
         """x with the line's vertices projected exactly onto the wall's plane."""
-        x = np.array(x, np.float64, copy=True)
-        x[self.line] -= np.outer((x[self.line] - self.point) @ self.normal, self.normal)
-        return x
+        return onto_plane(np.asarray(x, np.float64), self.line, self.point, self.normal)
 
     def in_plane(self, v) -> np.ndarray:
         """v with the line's rows projected into the wall's plane."""
-        v = np.array(v, np.float64, copy=True)
-        v[self.line] -= np.outer(v[self.line] @ self.normal, self.normal)
-        return v
+        return along_plane(v, self.line, self.normal)
+
+    @cached_property
+    def off_line_neighbours(self) -> tuple:
+        """(the (L, M) sparse adjacency of the line's vertices to the mirrored mesh's vertices off the
+        line, each line vertex's count of them): what a pinned line's vertices average over."""
+        adj = vertex_adjacency(self.n + len(self.off_line), edges(self.mirrored_faces)).tocsr()
+        keep = np.ones(adj.shape[0])
+        keep[self.line] = 0.0
+        off = (adj[self.line] @ sp.diags(keep)).tocsr()
+        return off, np.asarray(off.sum(axis=1)).ravel()

@@ -23,7 +23,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from tifluid.core.errors import BadInput
 from tifluid.core.scene import Droplet, Scene, Wall
@@ -70,19 +69,9 @@ class MirroredLiquid(Liquid):
         holds the line) is no pressure: each takes the mean of its neighbours' off the line."""
         p = super().pressure(x, phi, q, gradients)
         if self.pinned:
-            line = self.mirror.line
-            off = self._off_line_neighbours
-            p[line] = (off @ p) / np.asarray(off.sum(axis=1)).ravel()
+            off, count = self.mirror.off_line_neighbours
+            p[self.mirror.line] = (off @ p) / count
         return p
-
-    @property
-    def _off_line_neighbours(self):
-        if getattr(self, "_off_cache", (None,))[0] is not self.topology:
-            adj = operators.vertex_adjacency(self.topology.n_vertices, self.topology.edges).tocsr()
-            keep = np.ones(self.topology.n_vertices)
-            keep[self.mirror.line] = 0.0
-            self._off_cache = (self.topology, (adj[self.mirror.line] @ sp.diags(keep)).tocsr())
-        return self._off_cache[1]
 
     def mesh_velocity(self, x, u) -> np.ndarray:
         """The line's vertices keep to the wall. A pinned line's do not move: the volume their flow
@@ -90,10 +79,10 @@ class MirroredLiquid(Liquid):
         averages, so that the pressure's work and the surface energy's change still balance."""
         w = self.mirror.in_plane(super().mesh_velocity(x, u))
         if self.pinned:
-            line, off = self.mirror.line, self._off_line_neighbours
+            line, (off, count) = self.mirror.line, self.mirror.off_line_neighbours
             gv = surface.gradients(x, self.topology)[1]
             swept = np.einsum("ij,ij->i", gv[line], w[line])
-            share = off.T @ (swept / np.asarray(off.sum(axis=1)).ravel())
+            share = off.T @ (swept / count)
             w = w + (share / np.maximum(np.einsum("ij,ij->i", gv, gv), 1e-300))[:, None] * gv
             w[line] = 0.0
         return w
@@ -168,12 +157,17 @@ class WallLiquid(Integrator):
         state.x, state.phi = mirrored.x[:n].copy(), mirrored.phi[:n].copy()
         state.step, state.time = mirrored.step, mirrored.time
         state.extra = {k: np.asarray(a)[:n].copy() for k, a in mirrored.extra.items()}
-        state.held = dict(mirrored.held) | {"mirror.x": mirrored.x, "mirror.phi": mirrored.phi}
+        state.held = self._held(mirrored)
+
+    @staticmethod
+    def _held(mirrored: State) -> dict:
+        """The mirrored state's held numbers, with what rebuilds the mirrored state itself."""
+        return dict(mirrored.held) | {"mirror.x": mirrored.x, "mirror.phi": mirrored.phi}
 
     # ------------------------------------------------------------------ the integrator interface
     def accepts(self, scene) -> bool:
         """A drop resting on a wall (an open mesh), not a closed one."""
-        return bool(len(scene.topology.boundary_vertices))
+        return bool(scene.topology.open_droplets)
 
     def rebuild(self, scene, state) -> None:
         inner_scene = self._mirror_scene(scene, state.x)
@@ -237,7 +231,7 @@ class WallLiquid(Integrator):
         out |= contact.wall_metrics(x, self.scene.topology, walls, [_Contact(self.wall_index, m.line, m.point, m.normal)])
         out |= {f"wall{k}_normal_velocity": [normal_velocity if k == self.wall_index else float("nan")]
                 for k in range(walls)}
-        state.held = dict(mirrored.held) | {"mirror.x": mirrored.x, "mirror.phi": mirrored.phi}
+        state.held = self._held(mirrored)
         return out
 
     def close(self) -> None:

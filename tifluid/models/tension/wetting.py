@@ -165,16 +165,15 @@ class Wetting:
 
     def snap(self, x):
         """x with every line vertex projected exactly onto its wall."""
-        x = np.array(x, copy=True)
         for c in self.contacts:
-            x[c.loop] -= np.outer((x[c.loop] - c.point) @ c.normal, c.normal).astype(x.dtype)
+            x = contact.onto_plane(x, c.loop, c.point, c.normal)
         return x
 
     def tangential(self, v):
         """(N, 3) v with the line vertices' rows projected into their walls."""
         v = np.array(v, np.float64, copy=True)
         for c in self.contacts:
-            v[c.loop] -= np.outer(v[c.loop] @ c.normal, c.normal)
+            v = contact.along_plane(v, c.loop, c.normal)
         return v
 
     def line_residual(self, x, g) -> float:
