@@ -115,8 +115,7 @@ def physics_frame(name: str, when=None):
     try:
         while not driver.finished:
             driver.advance(1)
-        walls = [(w.point, w.normal) for w in driver.scene.walls]
-        image = picture(preset, driver.state.x, driver.faces, start, walls=walls)
+        image = picture(preset, driver.state.x, driver.faces, start)
     finally:
         driver.close()
     return labelled(tile(image), f"{name}, t = {duration:g} s" if duration else name)

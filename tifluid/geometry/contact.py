@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from tifluid.core.topology import edges
+from tifluid.core.topology import boundary_loops, edges
 from tifluid.geometry.operators import vertex_adjacency
 from tifluid.geometry.meshes import cap_radius, equal_volume_area
 
@@ -119,6 +119,24 @@ def walls_reached(x, rims, points, normals) -> list:
     nearest = d.min(axis=0)
     bad = np.where(held, nearest < -tolerance, nearest <= tolerance)
     return [(int(k), float(nearest[k]), bool(held[k])) for k in np.flatnonzero(bad)]
+
+
+def wetted_patches(x, faces, points, normals) -> list:
+    """[(k, loop)]: each rim of the mesh (x, faces) that lies on wall k's plane (within ON_PLANE of
+    the mesh's size), as its vertex loop; [] for a closed mesh, or one whose rim is pinched."""
+    x = np.asarray(x, np.float64).reshape(-1, 3)
+    if len(x) == 0 or len(points) == 0:
+        return []
+    try:
+        loops = boundary_loops(faces)
+    except ValueError:
+        return []
+    tolerance = ON_PLANE * float(np.ptp(x, axis=0).max())
+    out = []
+    for loop in loops:
+        held = walls_holding(wall_distances(x[loop], points, normals), tolerance)
+        out += [(int(np.argmax(held)), loop)] if held.any() else []
+    return out
 
 
 def droplet_walls_reached(x, topology, points, normals) -> list:

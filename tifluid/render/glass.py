@@ -344,7 +344,7 @@ class Glass:
         v, f = check_mesh(vertices, faces)
         camera = fitted_camera(camera, v, self.width / self.height)
         env = self._environment(environment) if mode == IMAGE else NO_IMAGE
-        block = wall_block(wall_squares(walls, v, wall_size))
+        block = wall_block(wall_squares(walls, v, wall_size, f))
         uniforms = np.concatenate([self._uniforms(camera, ior, tint, mode, env), block])
 
         image = np.empty((self.height, self.width, 3), dtype=np.uint8)

@@ -275,7 +275,7 @@ class _Buffers:
             wall = walls_render.in_front(self.u, U_WALLS, vec3_at(self.u, U_EYE), ray, at, covered,
                                          -walls_render.tie(self.u, U_WALLS))
             if wall.k >= 0:     # matte: ambient + Lambert, the light's on the side the camera sees
-                n = walls_render.normal_of(self.u, U_WALLS, wall.k)
+                n = walls_render.normal_of(self.u, U_WALLS, wall.k, vec3_at(self.u, U_EYE))
                 diffuse = ti.max(n.dot(vec3_at(self.u, U_LIGHT)), 0.0)
                 colour = walls_render.albedo(wall) * (AMBIENT + (1.0 - AMBIENT) * diffuse)
                 self.vbuf[py, px] = ti.u64(EMPTY)
@@ -389,7 +389,7 @@ class Renderer:
         if shading == "glass":
             return self._glass_render(v, f, camera, ior, tint, bounces, backdrop, environment, progress, walls,
                                       wall_size)
-        squares = walls_render.wall_squares(walls, v, wall_size)
+        squares = walls_render.wall_squares(walls, v, wall_size, f)
         block = walls_render.wall_block(squares)
         self._reserve(len(v), len(f))
 

@@ -205,8 +205,6 @@ def _run(preset, out, driver, resume, progress, argv, started, timings) -> RunRe
         _restore(out, preset, driver, book)
     # book["frames"]: the last frame's index (0: the start alone), drawn or not
     frames = _frame_sink(preset, out, start, resume_frames=book["frames"] + 1 if resume else 0)
-    if frames:  # the walls a drop rests on are drawn in every frame
-        frames.style["walls"] = [(w.point, w.normal) for w in driver.scene.walls]
     fileio.write_json(out / "run.json", record)
 
     flag: dict = {}
@@ -394,7 +392,8 @@ def _frame_sink(preset: Preset, out: Path, vertices, resume_frames: int):
 def render_style(preset: Preset) -> dict:
     """The keyword arguments of `Renderer.render` that the preset's [render] sets."""
     r = preset.render
-    style = dict(shading=r.shading, wireframe=r.wireframe, background=tuple(r.background), colour=tuple(r.colour))
+    style = dict(shading=r.shading, wireframe=r.wireframe, background=tuple(r.background), colour=tuple(r.colour),
+                 walls=[(w.point, w.normal) for w in preset.walls])  # drawn, with any drop's wetted patch
     if r.shading == "glass":
         env = str(Path(preset.base_dir, r.environment)) if r.environment else None
         style.update(ior=r.ior, tint=tuple(r.tint), bounces=r.bounces, backdrop=r.backdrop, environment=env)
