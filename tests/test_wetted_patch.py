@@ -119,3 +119,14 @@ def test_through_an_invisible_drop_the_patch_is_wet_and_the_rest_dry(r, cap, sha
         assert np.all(ids[inside] >= 0)
     bare = outside & (ids < 0) & (plain_ids < 0)
     assert bare.sum() > 1000 and np.array_equal(image[bare], plain[bare])
+
+
+def test_every_frame_of_a_preset_draws_its_walls():
+    """render_style is what run, render, view and the report's pictures render with."""
+    from tifluid.config import presets
+    from tifluid.sim.runner import render_style
+
+    preset = presets.load("sessile", ["walls.0.normal=[0, 0, 0.5]"])
+    assert [(list(p), list(n)) for p, n in render_style(preset)["walls"]] == [([0, 0, 0], [0, 0, 0.5])]
+    (square,) = walls_render.wall_squares(render_style(preset)["walls"], np.zeros((1, 3)))
+    assert np.allclose(square["normal"], (0, 0, 1))
