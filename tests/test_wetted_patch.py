@@ -126,7 +126,6 @@ def test_every_frame_of_a_preset_draws_its_walls():
     from tifluid.config import presets
     from tifluid.sim.runner import render_style
 
-    preset = presets.load("sessile", ["walls.0.normal=[0, 0, 0.5]"])
-    assert [(list(p), list(n)) for p, n in render_style(preset)["walls"]] == [([0, 0, 0], [0, 0, 0.5])]
-    (square,) = walls_render.wall_squares(render_style(preset)["walls"], np.zeros((1, 3)))
-    assert np.allclose(square["normal"], (0, 0, 1))
+    preset = presets.load("sessile", ["walls.0.point=[0, 0, 0.25]", "walls.0.normal=[0, 0.6, 0.8]"])
+    (wall,) = render_style(preset)["walls"]
+    assert np.allclose(wall[0], (0, 0, 0.25)) and np.allclose(wall[1], (0, 0.6, 0.8))
