@@ -1,6 +1,6 @@
-"""The liquid's energy ceiling: a step never ends above the energy of the start (or of the last merge
-or remesh) by more than a twentieth of the oscillation energy, taken from the motion relative to
-each droplet's translation alone.
+"""The liquid's energy ceiling (tifluid.models.liquid.ceiling): a step never ends above the energy
+of the start (or of the last merge or remesh) by more than a twentieth of the oscillation energy,
+taken from the motion relative to each droplet's translation alone, its short waves first.
 
 References from outside the code under test: the relative kinetic energy is quadratic in φ', so a
 factor c on it scales that energy by c² (c² = 1 − excess / relative energy by hand); a fresh
@@ -19,7 +19,8 @@ from tifluid.core.topology import Topology
 
 runtime.init("cpu")
 from tifluid.models.liquid import motion  # noqa: E402
-from tifluid.models.liquid.flow import ENERGY_SLACK, Liquid  # noqa: E402
+from tifluid.models.liquid.ceiling import ENERGY_SLACK  # noqa: E402
+from tifluid.models.liquid.flow import Liquid  # noqa: E402
 
 VOLUME = 4 * np.pi / 3
 U = (0.2, -0.1, 0.05)
@@ -43,6 +44,35 @@ def test_the_factor_brings_the_total_down_to_the_ceiling():
     assert motion.energy_factor(2.0, 10.0, 10.5) == 1.0                      # below it: untouched
     assert motion.energy_factor(2.0, 10.0, 7.0) == 0.0                       # more than the motion holds
     assert motion.energy_factor(0.0, 10.0, 9.0) == 1.0                       # nothing to scale
+
+
+def test_the_short_wave_factor_solves_the_quadratic():
+    assert motion.short_wave_factor(2.0, 0.0, 1.0, 1.5) == pytest.approx(0.5)        # 1 + 2s² = 1.5
+    assert motion.short_wave_factor(1.0, 1.0, 1.0, 1.75) == pytest.approx(1 / 2)     # 1 + s + s² = 1.75
+    assert motion.short_wave_factor(2.0, 0.0, 1.0, 4.0) == 1.0                       # below it at s = 1
+    assert motion.short_wave_factor(2.0, 0.0, 1.0, 0.5) == 0.0                       # not far enough alone
+
+
+def test_an_excess_goes_from_the_short_waves_first():
+    """A squeezed drop with vertex-scale noise added to its φ: an excess smaller than the noise's
+    energy is taken from the noise; the squeeze, φ's projection on the clean φ, stays whole, where
+    one factor on all of it (the check below) would scale it by √0.9."""
+    liquid, state = squeezed()
+    _, clean, _ = liquid.split_translation(state.x, state.phi)
+    noise = 0.02 * np.random.default_rng(1).standard_normal(len(clean))
+    noise -= np.einsum("ij,ij->i", state.x, liquid.translation(state.x, noise)[liquid.topology.droplet])
+    noisy = state.phi + noise
+    relative = float(liquid.kinetic_energies(state.x, noisy)[1].sum())
+    noise_energy = relative - float(liquid.kinetic_energies(state.x, state.phi)[1].sum())
+    assert 0.15 * relative < noise_energy < 0.6 * relative
+    liquid.ceiling, liquid.allowance = total(liquid, state, noisy) - 0.1 * relative, relative
+    phi = liquid.within_ceiling(state.x, noisy)
+    fresh, _ = squeezed()
+    assert total(fresh, state, phi) == pytest.approx(liquid.ceiling, rel=1e-9)
+    _, rest, _ = fresh.split_translation(state.x, phi)
+    assert rest @ clean / (clean @ clean) == pytest.approx(1.0, abs=0.01)        # the squeeze kept
+    assert np.linalg.norm(rest - clean) < 0.9 * np.linalg.norm(noise)          # the noise cut
+    assert liquid.removed == pytest.approx(0.1 * relative, rel=1e-8)
 
 
 def test_an_excess_is_taken_from_the_relative_motion_only():

@@ -28,12 +28,9 @@ dissipation μ∮∂_n|u|² dA of that mode, so each mode decays at Lamb's rate 
 translation (l = 1) is not damped. Valid while the drop is near-spherical and underdamped
 (Ohnesorge number small); boundary-layer vorticity is ignored.
 
-Energy ceiling: the discrete flow does not keep its energy exactly where the surface bends
-sharply (a fresh merge's neck: ~0.2% of the energy per ms made at any dt, the same at 1e-5 s as at
-2e-4 s, so no time step cures it; elsewhere it loses about as much), so every step ends at most at
-the energy of the start or the last merge or remesh, plus ENERGY_SLACK of the oscillation energy
-(`within_ceiling`: the motion relative to each droplet's translation scaled down, the
-translations kept). `removed` is what it took away.
+Energy ceiling (`tifluid.models.liquid.ceiling`): the discrete flow does not keep its energy
+exactly where the surface bends sharply, so every step ends at most at the energy of the start or
+the last merge or remesh, taken from the short waves first, the translations kept.
 
 `filter` (off by default) relaxes φ towards its neighbour mean by that fraction each step (in
 proportion, in a step shorter than the capillary limit, so that it damps as much per unit time), to
@@ -58,6 +55,7 @@ from tifluid.core.errors import BadInput, Diverged
 from tifluid.models import Integrator
 from tifluid.core.state import State
 from tifluid.models.liquid import motion
+from tifluid.models.liquid.ceiling import REMOVABLE, EnergyCeiling
 from tifluid.models.liquid.shape import (centroid, equilibrium, lamb_decay_rate, legendre, mode_amplitudes,
                                          projected_to_volumes, rayleigh_period)
 
@@ -67,8 +65,6 @@ PROJECT = 0.0   # 1: drop the normal part of the face-averaged ∇_s φ (it is O
 CROWDED = 0.85  # step_dt: the 2nd-percentile edge over the mean below which dt shortens
 MAX_MOVE = 0.25  # dt = "auto": no vertex moves more than this fraction of the shortest edge in a step
 ENERGY_GROWTH = 0.05  # the total energy may grow by this fraction over the run's first step, no more
-ENERGY_SLACK = 0.05  # the energy may rise this fraction of the oscillation energy above that after a topology change
-REMOVABLE = 1.0  # the ceiling may take away at most this many times the largest oscillation energy it saw; more: Diverged
 CONTACT_GAP = 0.05  # drops merge (or stop, merging off) when their surfaces come this close, in mean edges
 DEFAULTS = dict(surface_tension=0.072, density=1000.0, viscosity=0.0, cfl=0.5)
 
@@ -105,7 +101,7 @@ def _surface_velocity(x: ti.types.ndarray(), phi: ti.types.ndarray(), q: ti.type
             u[i, d] = v[d]
 
 
-class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by rebuild), no constants
+class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: timed (dt set by rebuild), no constants
     """The `liquid` integrator (see the module docstring and tifluid.models for the contract).
 
     surface_tension γ (N/m), density ρ (kg/m³), viscosity ν (kinematic, m²/s); dt in seconds, or
@@ -166,9 +162,10 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
             if state.phi is not None:
                 state.phi = state.phi + np.einsum("ij,ij->i", x - state.x, self.velocities[self._droplet])
             state.x = x
-            if self.ceiling is not None and state.phi is not None:  # a merge or remesh loses energy, never gains
+            if self.ceiling is not None and state.phi is not None:  # a merge or remesh loses energy, never gains:
                 self.ceiling = min(self.ceiling, self.energy_ceiling(state.x, state.phi))
                 self.allowance = max(self.allowance, REMOVABLE * self.oscillation_energy(state.x, state.phi))
+                state.phi = self.within_ceiling(state.x, state.phi, state.step)  # what its transfer made goes now
             self._hold(state)
 
     def _fresh(self, scene, state) -> None:
@@ -391,45 +388,6 @@ class Liquid(Integrator):  # the interface of tifluid.models: timed (dt set by r
         linear = np.einsum("ij,ij->i", x, self.velocities[self._droplet])
         rest = phi - linear
         return linear + (1 - fraction) * rest + fraction * (self._neighbour_mean @ rest)
-
-    def energy_ceiling(self, x, phi) -> float:
-        """The most total energy a step may end with: the energy now (at the start, or after a merge
-        or a remesh where that is lower than the ceiling before) plus ENERGY_SLACK of the oscillation energy (symplectic Euler's energy swings by about
-        2% of it over a period of a wobble at the capillary step, and must be left alone)."""
-        translating, relative = self.kinetic_energies(x, phi)
-        return float(translating.sum() + relative.sum() + self.surface_energies(x).sum()
-                     + ENERGY_SLACK * self.oscillation_energy(x, phi))
-
-    def oscillation_energy(self, x, phi) -> float:
-        """The droplets' oscillation energy: kinetic energy relative to each one's translation plus
-        γ(A − the area of the sphere of its volume) (motion.oscillation_energies), summed."""
-        return float(self.oscillation_energies(x, self.kinetic_energies(x, phi)[1]).sum())
-
-    def within_ceiling(self, x, phi, step: int = 0) -> np.ndarray:
-        """φ with each droplet's motion relative to its translation, φ', scaled down by one factor so
-        that the total energy is at most the `energy_ceiling`. Potential flow keeps its energy, but
-        the discrete flow does not quite: on a fresh merge's seam the DtN and the vertex gradients
-        make about 0.2% of the energy per ms out of nothing at any dt (dE/dt is the same at
-        dt = 1e-5 s as at 2e-4 s), which no time step cures; a hard collision's flattened drop
-        (We ≈ 10) grows a short-wave burst that this scaling, not a shorter step, stops. The translations (½MU², exact) are left whole; a rescaled φ'
-        keeps its zero momentum, and its DtN is the solve's times the same factor."""
-        translating, relative = self.kinetic_energies(x, phi)
-        total = float(translating.sum() + relative.sum() + self.surface_energies(x).sum())
-        factor = motion.energy_factor(float(relative.sum()), total, self.ceiling)
-        if factor == 1.0:
-            return phi
-        _, rest, _ = self.split_translation(x, phi)
-        scaled = phi - (1.0 - factor) * rest
-        self.removed += (1.0 - factor**2) * float(relative.sum())
-        if self.removed > self.allowance:  # past making up for a seam's discretisation: not this flow any more
-            raise Diverged(f"liquid: the discrete flow made {self.removed:.3g} J of energy out of nothing (taken away "
-                           f"to keep the energy from growing), more than the {self.allowance:.3g} J the drops had to "
-                           "oscillate with: the model cannot follow this event (a collision too hard for the mesh)",
-                           step)
-        q = factor * self._solved[2]
-        self._solved, self.dtn.q, self.q_rest = (np.array(x, np.float64), self.split_translation(x, scaled)[1], q), q.copy(), q
-        self._flowed = None  # its q_rest and parts were the unscaled φ's
-        return scaled
 
     def kinetic_energies(self, x, phi) -> tuple:
         """((droplets,), (droplets,)): each droplet's kinetic energy of translation, ½ρV|U|² exactly

@@ -73,6 +73,21 @@ def energy_factor(relative: float, total: float, ceiling: float) -> float:
     return float(np.sqrt(max(0.0, 1.0 - (total - ceiling) / relative)))
 
 
+def short_wave_factor(quadratic: float, linear: float, rest: float, ceiling: float) -> float:
+    """The largest s ∈ [0, 1] with rest + linear·s + quadratic·s² ≤ ceiling (the energy with the
+    short waves scaled by s); 0 where even s = 0 is above it, 1 where s = 1 is below."""
+    energy = lambda s: rest + linear * s + quadratic * s * s   # noqa: E731
+    if energy(1.0) <= ceiling:
+        return 1.0
+    if energy(0.0) > ceiling:
+        return 0.0
+    low, high = 0.0, 1.0   # energy(low) ≤ ceiling < energy(high)
+    for _ in range(60):
+        mid = 0.5 * (low + high)
+        low, high = (mid, high) if energy(mid) <= ceiling else (low, mid)
+    return low
+
+
 def oscillation_energies(kinetic_rest, areas, volumes, surface_tension: float) -> np.ndarray:
     """(droplets,) each droplet's kinetic energy in its centre-of-mass frame plus γ(A − A_sphere(V)):
     what its wobble holds (0 for a round drop at rest or in uniform motion)."""
