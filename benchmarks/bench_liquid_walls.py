@@ -8,9 +8,10 @@ process, measured against references computed here, and the step's cost beside t
   `ritz_pinned_period` (a Rayleigh–Ritz estimate over the sphere's even modes held at the rim);
 - `spread` (60°, viscous, 20 s): the final cap height and base radius against the exact 60° cap of
   its volume, and the local-fit contact angle;
-- `bounce` (170°, inviscid): the contact time from `touchdown` to the first `liftoff` against
-  Richard, Clanet & Quéré's 2.6·√(ρR³/γ), the coefficient of restitution (the speed it leaves at
-  over the speed it came at), volume and energy; and the same drop at the issue's 0.3 m/s, its status;
+- `bounce` (170°, inviscid), at its 0.3 m/s and at 0.1 and 0.6 m/s: the contact time from
+  `touchdown` to the first `liftoff` against Richard, Clanet & Quéré's 2.6·√(ρR³/γ), the
+  coefficient of restitution (the speed it leaves at over the speed it came at), volume, energy and
+  what the energy ceiling took during the impact; a run that does not end `done`, its status;
 - `step_cost`: a step of sessile-wobble against a step of the closed drop it mirrors (the same
   mirrored mesh, stepped as a free drop), best of alternating blocks in this process.
 
@@ -67,6 +68,11 @@ def run(name: str, out: Path, *sets: str) -> list:
     status = launched(name, out, *sets)["status"]
     if status != "done":
         raise SystemExit(f"{name}: the run ended {status}, not done")
+    return run_rows(out)
+
+
+def run_rows(out: Path) -> list:
+    """A run folder's metrics rows, as floats."""
     with open(out / "metrics.csv") as f:
         return [{k: float(v) for k, v in row.items() if v not in ("", None) and k != "droplet"} for row in csv.DictReader(f)]
 
@@ -101,20 +107,29 @@ def spread(tmp: Path) -> str:
 
 
 def bounce(tmp: Path) -> str:
-    rows = run("bounce", tmp / "bounce")
-    events = json.loads((tmp / "bounce" / "run.json").read_text())["events"]
+    return "\n".join(bounce_at(tmp, speed) for speed in (0.3, 0.1, 0.6))
+
+
+def bounce_at(tmp: Path, speed: float) -> str:
+    out = tmp / f"bounce-{speed}"
+    record = launched("bounce", out, f"droplets.0.velocity=[0, 0, {-speed}]")
+    if record["status"] != "done":
+        return f"bounce at {speed} m/s: {record['status']} at step {record['step']}: {record.get('message', '')}"
+    rows = run_rows(out)
+    events = record["events"]
     first = {e["kind"]: e["time"] for e in reversed(events)}
     contact = first["liftoff"] - first["touchdown"]
     reference = 2.6 * np.sqrt(RHO * R_DROP**3 / GAMMA)
     speed_in, speed_out = -rows[0]["com_velocity_z"], rows[-1]["com_velocity_z"]
     energy, volume = column(rows, "energy_total"), column(rows, "volume")
-    fast = launched("bounce", tmp / "bounce-fast", "droplets.0.velocity=[0, 0, -0.3]")
+    taken = column(rows, "energy_removed").max() / rows[0]["kinetic_energy"]
     return (f"bounce (1 mm, {speed_in:.2g} m/s, 170°): contact time {1e3 * contact:.2f} ms against 2.6·√(ρR³/γ) = "
             f"{1e3 * reference:.2f} ms ({100 * (contact / reference - 1):+.1f}%); leaves at {speed_out:.4f} m/s "
             f"(restitution {speed_out / speed_in:.2f}); volume drift {np.abs(volume / volume[0] - 1).max():.1e}; "
-            f"energy {100 * (energy[-1] / energy[0] - 1):+.2f}%; "
+            f"energy {100 * (energy[-1] / energy[0] - 1):+.2f}% (at most {100 * (energy.max() / energy[0] - 1):+.2f}%); "
+            f"the ceiling took {100 * taken:.0f}% of the impact's kinetic energy; "
             f"{sum(e['kind'] == 'touchdown' for e in events)} touchdowns, {sum(e['kind'] == 'liftoff' for e in events)} "
-            f"lift-offs. At 0.3 m/s: {fast['status']} at step {fast['step']}: {fast.get('message', '')}")
+            f"lift-offs")
 
 
 def step_cost(blocks: int = 5, steps: int = 10) -> dict:

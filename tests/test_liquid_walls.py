@@ -156,7 +156,8 @@ def test_a_drop_spreading_on_a_30_degree_wall_is_remeshed_with_its_line_and_volu
     assert np.abs(x[rim, 2]).max() <= 1e-12 * R
 
 
-BOUNCE = ["mesh.subdivisions=2", "output.frames=false", "output.video=false"]  # 162 vertices
+BOUNCE = ["mesh.subdivisions=2", "output.frames=false", "output.video=false",  # 162 vertices,
+          "droplets.0.velocity=[0, 0, -0.1]"]                                    # a gentle landing
 
 
 def test_a_landing_drop_touches_down_at_the_gap_with_its_volume_and_energy():
@@ -193,16 +194,21 @@ def test_a_gentle_landing_on_a_repellent_wall_bounces_off_as_one_drop(tmp_path):
 
 @pytest.mark.slow
 def test_the_bounces_contact_time_is_richard_clanet_and_queres(tmp_path):
-    """2.6·√(ρR³/γ) (Nature 417, 811, 2002), within 20%, at the shipped 642 vertices; the drop leaves
-    as one, at most as fast as it came and with its energy (inviscid) within 1%."""
+    """2.6·√(ρR³/γ) (Nature 417, 811, 2002), within 20%, at the shipped 642 vertices and 0.3 m/s; the
+    drop leaves as one closed drop, its volume within 1e-6, at most as fast as it came and with its
+    energy (inviscid) within 1%."""
     out = tmp_path / "bounce"
     assert run("bounce", out, ["output.frames=false", "output.video=false"]) == 0
     events = json.loads((out / "run.json").read_text())["events"]
     times = {e["kind"]: e["time"] for e in reversed(events)}
     assert abs((times["liftoff"] - times["touchdown"]) / (2.6 * np.sqrt(RHO * 1e-9 / GAMMA)) - 1) <= 0.2
     first, last = rows(out)[0], rows(out)[-1]
+    assert float(first["com_velocity_z"]) == pytest.approx(-0.3, rel=1e-6)
     assert 0 < float(last["com_velocity_z"]) <= -float(first["com_velocity_z"])
     assert abs(float(last["energy_total"]) / float(first["energy_total"]) - 1) <= 0.01
+    assert abs(float(last["volume"]) / float(first["volume"]) - 1) <= 1e-6
+    x, faces = mesh_files.load(out / "final.ply")  # closed: it left the wall as one drop
+    assert x[:, 2].min() > 0 and Topology.of(faces, len(x)).n_droplets == 1
 
 
 def test_the_report_states_the_bounces_contact_time_against_richard_clanet_and_quere():

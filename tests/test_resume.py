@@ -26,7 +26,7 @@ CASES = {  # preset, the step to interrupt after, overrides, the events the run 
     "walls": ("hydrophilic", 6, ["mesh.vertices=300"], []),             # the volume origin on the wall
     "liquid": ("wobble", 7, ["mesh.subdivisions=2", "run.duration=0.15"], []),  # momenta, the DtN's lagged LU
     "liquid on a wall": ("sessile-wobble", 7, ["mesh.vertices=150", "run.duration=0.06"], []),  # its mirror image
-    "bounce": ("bounce", 60, ["mesh.subdivisions=2", "run.duration=0.0085"],   # a touchdown at step 1, wettings at
+    "bounce": ("bounce", 60, ["mesh.subdivisions=2", "run.duration=0.0085", "droplets.0.velocity=[0, 0, -0.1]"],   # a touchdown at step 1, wettings at
                ["touchdown", "wetting", "wetting", "wetting", "liftoff", "touchdown"]),  # 2, 3, 15, a lift-off at 92
     "merge": ("merge", 8, ["mesh.subdivisions=2"], ["merge", "remesh", "remesh"]),   # at steps 1, 3 and 14
     "collide": ("collide", 36, ["mesh.subdivisions=2", "run.duration=0.16"],     # liquid: a merge at contact,
