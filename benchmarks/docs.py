@@ -47,9 +47,9 @@ PHYSICS = {
                    ("wobble-viscous", "1/2 period"),  # as wobble, smaller
                    ("collide", 0.16),  # coalescing: the bridge between them widening
                    ("pinch", 0.015)],  # end bulbs, necks thinning (they break at about 20 ms)
-    "bounce.png": [("bounce", 0.003),  # squashed on the wall
+    "bounce.png": [("bounce", 0.0033),  # squashed on the wall
                    ("bounce", 0.0065),  # recoiling, stretched up
-                   ("bounce", 0.0097),  # its line shrunk to a point: lifting off
+                   ("bounce", 0.008),  # its line shrunk to a point: lifting off
                    ("bounce", 0.014)],  # away, wobbling
 }
 PICTURES = ("paper-first.png", "paper-last.png", "glass.png", "presets.png", *PHYSICS)  # what main writes

@@ -38,6 +38,18 @@ def test_two_drops_meeting_unite_at_their_centre_of_mass_on_their_momentum():
     assert r[-1, 0] == pytest.approx(2 ** (1 / 3) * 0.01, rel=1e-12) and r[-1, 1] == 0
 
 
+def test_a_drop_reaching_a_wall_bounces_off_it_on_the_path_the_camera_frames():
+    """bounce's drop, 1 mm at 0.3 m/s with its lowest point 0.02 mm above the floor: by hand, it
+    reaches the floor at t = 0.02 mm / 0.3 m/s and rises from then on, never below it."""
+    c, r = framing.droplet_paths([[0, 0, 0.00102]], [[0, 0, -0.3]], [0.001], 0.016, samples=1600,
+                                 walls=[((0, 0, 0), (0, 0, 2))])
+    z, t = c[:, 0, 2], np.linspace(0, 0.016, len(c))
+    assert (z - r[:, 0]).min() >= -0.3 * 1e-5      # at most one sample (10 μs at 0.3 m/s) past it
+    turn = t[np.argmin(z)]
+    assert turn == pytest.approx(0.00002 / 0.3, abs=2e-5)
+    assert z[-1] == pytest.approx(0.001 + 0.3 * (0.016 - 0.00002 / 0.3), rel=1e-3)
+
+
 @pytest.mark.parametrize("name", ["collide", "merge", "merge-unequal"])
 def test_a_collision_is_seen_side_on_with_both_drops_apart_in_frame_0(name):
     preset = auto(presets.load(name))

@@ -45,11 +45,12 @@ def view_axes(azimuth: float, elevation: float, up) -> tuple:
     return towards_eye, right, math.cos(el) * up - math.sin(el) * level
 
 
-def droplet_paths(centres, velocities, radii, duration: float | None, samples: int = 100) -> tuple:
+def droplet_paths(centres, velocities, radii, duration: float | None, samples: int = 100, walls=()) -> tuple:
     """(centres (T, K, 3), radii (T, K)) of K drops over `duration` (None: the start alone, T = 1):
     each moves at its velocity; two that touch (within TOUCH of the smaller radius) become one of
     their summed volume at their centre of mass, with their momentum, kept in the lower index
-    (the other's radius is 0 from then on)."""
+    (the other's radius is 0 from then on); one that reaches a wall ((point, unit normal) pairs)
+    bounces off it, its velocity along the normal turned over (it lands, not passes through)."""
     c = np.array(centres, np.float64).reshape(-1, 3)
     v = np.array(velocities, np.float64).reshape(-1, 3)
     r = np.array(radii, np.float64).reshape(-1)
@@ -61,10 +62,19 @@ def droplet_paths(centres, velocities, radii, duration: float | None, samples: i
     for k, t in enumerate(times):
         if k:
             c = c + v * (t - times[k - 1])
+        _bounce_off(c, v, r, walls)
         _unite_touching(c, v, r)
         path_c.append(c.copy())
         path_r.append(r.copy())
     return np.array(path_c), np.array(path_r)
+
+
+def _bounce_off(c, v, r, walls) -> None:
+    """Turn over (in place) the normal velocity of every live drop that reached a wall, heading in."""
+    for point, normal in walls:
+        n = unit(normal)
+        reached = (r > 0) & ((c - np.asarray(point, np.float64)) @ n <= r) & (v @ n < 0)
+        v[reached] -= 2 * np.outer(v[reached] @ n, n)
 
 
 def _unite_touching(c, v, r) -> None:

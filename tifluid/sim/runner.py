@@ -412,7 +412,8 @@ def camera_for(preset: Preset, vertices):
     centres = [s.center for s in specs]
     velocities = [s.velocity if timed else [0.0, 0.0, 0.0] for s in specs]
     path_c, path_r = framing.droplet_paths(centres, velocities, [s.radius for s in specs],
-                                           preset.run.duration if timed else None)
+                                           preset.run.duration if timed else None,
+                                           walls=[(w.point, w.normal) for w in preset.walls])
     # margin 1.35 on the start: room for it to bulge (an octasphere's degree-4 vertices move out 18%);
     # a cap on a wall is framed with the exact cap it settles to as well (it spreads or beads)
     start = np.vstack([np.asarray(vertices, np.float64).reshape(-1, 3), *build.settled_caps(preset)])
