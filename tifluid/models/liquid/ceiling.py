@@ -24,8 +24,9 @@ REMOVABLE = 1.0  # the ceiling may take away at most this many times the largest
 
 
 class EnergyCeiling:
-    """`Liquid`'s energy ceiling: it uses the Liquid's kinetic_energies, surface_energies,
-    split_translation, translation, dtn and the ceiling, allowance and removed it keeps."""
+    """`Liquid`'s energy ceiling, a mixin of its methods: they use the Liquid's flow (kinetic_energies,
+    surface_energies, split_translation, translation, its parts and solve cache, its DtN, its
+    neighbour mean) and keep its ceiling, allowance and removed."""
 
     def energy_ceiling(self, x, phi) -> float:
         """The most total energy a step may end with: the energy now (at the start, or after a merge
@@ -70,7 +71,7 @@ class EnergyCeiling:
         """φ with its short waves, r = φ' − (neighbour mean of φ') less any momentum, scaled by the
         largest s ≤ 1 that brings the `total` energy to the ceiling (0: not far enough alone). The
         energy is quadratic in s (one more DtN solve, for r), and the wobble is left whole."""
-        U, rest, q_rest, gv = self.parts
+        _, rest, q_rest, gv = self.parts   # of (x, φ): kinetic_energies has just flowed it
         rough = rest - self._neighbour_mean @ rest
         rough -= np.einsum("ij,ij->i", x, self.translation(x, rough, gv)[self._droplet])
         q_rough = self.dtn.solve(rough, np.zeros_like(rough))
