@@ -122,6 +122,7 @@ def test_a_hemisphere_on_a_60_degree_wall_spreads_at_youngs_angle_and_loses_ener
 @pytest.mark.parametrize("sets, words", [
     (['walls.0.contact_line="sticky"'], "contact_line: expected one of"),
     (['walls.0.contact_line="pinned"', 'forces.model="surface-tension"'], "contact_line: the surface-tension model"),
+    (['walls.0.contact_line="pinned"', "walls.0.line_friction=0.1"], "line_friction: a pinned line does not move"),
 ])
 def test_bad_contact_lines_are_one_line(sets, words, tmp_path, capsys):
     out = tmp_path / "bad"
@@ -222,3 +223,66 @@ def test_the_report_states_the_bounces_contact_time_against_richard_clanet_and_q
     assert found["contact_time"] == pytest.approx(kinds["liftoff"] - kinds["touchdown"], rel=1e-12)
     assert found["contact_time_reference"] == pytest.approx(2.6 * np.sqrt(RHO * 1e-9 / GAMMA), rel=1e-6)
     assert any("Richard, Clanet & Quéré" in line for line in found["section"]["lines"])
+
+
+def test_a_line_with_friction_moves_at_the_molecular_kinetic_speed_and_spends_the_energy_it_frees():
+    """One implicit step of line.frictional_line on a 90° cap against Young's 30°: a stiff friction
+    moves the line at v = (γ/ζ)(cos 30° − cos 90°), and the surface energy falls by the friction's
+    ζv²·dt per length (the proximal step's linear regime); a weak one is cut at MOVE of an edge
+    and still only takes energy; the volume it sweeps is taken back next to it."""
+    from tifluid.geometry import contact
+    from tifluid.kernels import runtime, surface
+    from tifluid.models.liquid import line as friction_line
+
+    runtime.init("cpu")
+    x, mirror = cap_and_mirror()
+    x2 = mirror.mirrored(x)
+    top = Topology.of(mirror.mirrored_faces, len(x2))
+    cos = np.cos(np.radians(30.0))
+
+    def gradients(y):
+        ga, gv = surface.gradients(y, top)
+        ga[mirror.line] -= 2 * cos * contact.wetted_area_gradient(y[mirror.line], mirror.normal)
+        return ga, gv
+
+    def energy_volume(y):  # over γ, the mirrored drop's
+        a, v = surface.areas_volumes(y, top)
+        return a.sum() - 2 * cos * contact.wetted_area(y[mirror.line], mirror.normal), v.sum()
+
+    (e0, v0), dt = energy_volume(x2), 1e-3
+    for zeta in (1e3, 1.0, 1e-3):
+        y = friction_line.frictional_line(x2, mirror, gradients, zeta, GAMMA, dt)
+        move = y[mirror.line] - x2[mirror.line]
+        outward = np.einsum("ij,ij->i", move, x2[mirror.line]) / np.linalg.norm(x2[mirror.line], axis=1)
+        assert np.all(outward > 0) and np.abs(move[:, 2]).max() == 0.0  # out along the wall
+        e1, v1 = energy_volume(y)
+        spent = 2 * zeta * np.sum(friction_line.line_lengths(x2, mirror.line) * outward**2) / (GAMMA * dt)
+        assert e1 - e0 <= -0.5 * spent < 0  # the proximal step's bound: the energy pays the friction
+        assert np.max(outward / friction_line.line_reach(x2, mirror)) <= 1 + 1e-9
+        if zeta >= 1.0:
+            assert outward.mean() / (dt * GAMMA / zeta * cos) == pytest.approx(1, abs=0.01)
+            assert e1 - e0 == pytest.approx(-spent, rel=1e-3) and abs(v1 / v0 - 1) <= 1e-9
+
+
+STICK = ["mesh.subdivisions=2", "output.frames=false", "output.video=false", "walls.0.contact_angle=30",
+         "fluid.viscosity=2e-5", "walls.0.line_friction=0.1"]  # the issue's stick case, 162 vertices
+
+
+def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays():
+    """Without friction the line a touchdown leaves (near 180° against Young's 30°) makes energy in
+    its first step on the wall; with it the drop spreads, stays on the wall, keeps its volume and
+    its energy only falls (the ceiling takes nothing)."""
+    d = Driver(presets.load("bounce", STICK))
+    while not d.scene.topology.boundary_loops:
+        d.advance(1)
+    first = d.integrator.metrics(d.state)
+    energy, start = [first["energy_total"]], d.state.step
+    while d.state.step < start + 80:
+        d.advance(1)
+        row = d.integrator.metrics(d.state)
+        assert d.scene.topology.boundary_loops, "it left the wall"
+        assert abs(row["volume"][0] / (4 / 3 * np.pi * 1e-9) - 1) <= 1e-9
+        energy.append(row["energy_total"])
+    assert "liftoff" not in [e["kind"] for e in d.events] and row["energy_removed"] == 0.0
+    assert np.all(np.diff(energy) <= 1e-4 * energy[0]) and energy[-1] < 0.9 * energy[0]
+    assert row["wall0_base_radius"][0] > 2 * first["wall0_base_radius"][0]

@@ -68,6 +68,10 @@ class Wall:
     contact_angle: float = spec(90.0, range=(1.0, 179.0), doc="Young's angle in degrees (water on glass ~25)")
     contact_line: str = spec("free", choices=("free", "pinned"),
                              doc="liquid: free, the line slides along the wall with the flow; pinned, it stays put")
+    line_friction: float = spec(0.0, range=(0.0, 1e3),
+                                doc="liquid: contact-line friction ζ in Pa·s (0: none, the free line moves with the "
+                                    "flow); > 0, the line moves along the wall at (γ/ζ)(cos θ_Y − cos θ), "
+                                    "dissipating ζv² per length")
 
 
 @dataclass

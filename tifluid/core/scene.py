@@ -33,6 +33,7 @@ class Wall:
     normal: tuple                          # unit, pointing into the liquid's side
     contact_angle: float = 90.0
     contact_line: str = "free"           # "pinned": a drop's contact line on it does not move (the liquid)
+    line_friction: float = 0.0           # Pa·s: > 0, the liquid's line moves at (γ/ζ)(cosθ_Y − cosθ)
 
     def distance(self, x) -> np.ndarray:
         return (np.asarray(x) - self.point) @ np.asarray(self.normal)

@@ -152,7 +152,8 @@ def _colliders(preset: Preset) -> tuple:
     """The preset's walls, or the paper's box (each model has one or the other, or neither)."""
     if registry.get(preset.forces.model).capabilities.box:
         return (BoxClamp(tuple(b / 2 for b in preset.run.box)),)
-    return tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle, w.contact_line) for w in preset.walls)
+    return tuple(Wall(tuple(w.point), tuple(w.normal), w.contact_angle, w.contact_line,
+                      w.line_friction) for w in preset.walls)
 
 
 def closed_volume(v, f) -> float:

@@ -21,7 +21,6 @@ import numpy as np
 from tifluid.core import libraries
 from tifluid.core.topology import boundary_loops
 from tifluid.geometry import meshes
-from tifluid.geometry.faces import face_normals_unnormalised
 from tifluid.geometry.intersect import nearest_vertices
 from tifluid.geometry.operators import umbrella
 
@@ -82,15 +81,12 @@ def remesh(x, faces, edge_length: float, iterations: int = 10):
 
 
 def _drop_cap(v, f, rim_points):
-    """Faces of the remeshed closed surface minus the flat cap: those whose three corners lie on
-    the rim's plane (least-squares fit) and whose normal points out through that plane."""
+    """Faces of the remeshed closed surface minus those whose three corners lie on the rim's plane
+    (least-squares fit): the flat cap, and any flap of the free surface folded flat onto the plane
+    (three line vertices: a remesh at a small contact angle can leave one; it bounds nothing, and
+    its mirror image in the wall would cancel it, its vertices' volume gradient zero)."""
     centre = rim_points.mean(axis=0)
     normal = np.linalg.svd(rim_points - centre)[2][-1]
     scale = np.linalg.norm(rim_points - centre, axis=1).max()
-    tri = v[f]
-    on_plane = (np.abs((tri - centre) @ normal) < 1e-6 * scale).all(axis=1)
-    face_normal = face_normals_unnormalised(v, f)
-    cap_side = np.sign(face_normal @ normal)
-    # the cap is the on-plane part whose orientation is the majority of on-plane faces
-    side = np.sign(cap_side[on_plane].sum()) or 1.0
-    return f[~(on_plane & (cap_side == side))]
+    on_plane = (np.abs((v[f] - centre) @ normal) < 1e-6 * scale).all(axis=1)
+    return f[~on_plane]

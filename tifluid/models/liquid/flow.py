@@ -276,6 +276,11 @@ class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: tim
     def project_volume(self, x) -> np.ndarray:
         return projected_to_volumes(x, self.topology, self.volumes)
 
+    def settled(self, x, dt: float) -> np.ndarray:
+        """A step's moved positions before the volume projection, after what else moves them in
+        that step (none here; a wall's line friction: on_wall)."""
+        return x
+
     def surface_gradients(self, x) -> tuple:
         """(∇E/γ, ∇V) at the vertices: the surface energy's gradient over γ (here the area's)."""
         return surface.gradients(x, self.topology)
@@ -355,7 +360,7 @@ class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: tim
         w = self.mesh_velocity(x, u)
         dt = self.step_dt(x, w)
         moved = x + dt * w
-        x_new = self.project_volume(moved)
+        x_new = self.project_volume(self.settled(moved, dt))
         if not np.all(np.isfinite(x_new)):
             raise Diverged("liquid: non-finite positions", state.step)
         gradients = self.surface_gradients(x_new)  # for the pressure and the momentum

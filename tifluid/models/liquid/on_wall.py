@@ -11,7 +11,9 @@ Its gradient is what drives the line (`MirroredLiquid.surface_gradients`): at ea
 pressure γκ_i = ∇E_i·∇V_i/|∇V_i|² takes the wetting term −γcosθ·∇A_wet (the shoelace's gradient,
 in the wall), so a line whose angle is off Young's is pushed along the wall until it is met,
 and at rest κ is uniform exactly where the statics' discrete minimum lies. A free line moves with
-the flow along the wall (its vertices keep to the plane); a pinned line does not move.
+the flow along the wall (its vertices keep to the plane); a pinned line does not move; a line with
+friction (the wall's `line_friction` ζ > 0) is held in the flow's step as a pinned one, then moves
+along the wall by its friction law, v = (γ/ζ)(cosθ_Y − cosθ), taken implicitly (`line`).
 
 Every step leaves the mirrored drop exactly even about the wall (positions and φ of the mirror half
 rebuilt from the free half), so the free half's own numbers, held in the State, rebuild it bit for
@@ -33,16 +35,24 @@ from tifluid.kernels import surface
 from tifluid.models import Integrator
 from tifluid.models.liquid import motion
 from tifluid.models.liquid.flow import Liquid
+from tifluid.models.liquid.line import frictional_line
 from tifluid.models.liquid.mirror import Mirror
 from tifluid.models.liquid.shape import centroid, projected_to_volumes
 
 
 class MirroredLiquid(Liquid):
     """The closed liquid on a drop and its mirror image (`mirror`): its energy the wall's
-    (`contact_angle` in degrees), its line free or `pinned`, the mirror half kept even."""
+    (`contact_angle` in degrees), its line free, `pinned` or with `line_friction` ζ (Pa·s, > 0:
+    held in the flow, moved by `line.frictional_line`), the mirror half kept even."""
 
-    def __init__(self, scene, mirror: Mirror, contact_angle: float, pinned: bool, **kwargs):
+    def __init__(self, scene, mirror: Mirror, contact_angle: float, pinned: bool, line_friction: float = 0.0,
+                 **kwargs):
         self.mirror, self.pinned, self.theta = mirror, bool(pinned), float(contact_angle)
+        self.friction = float(line_friction)
+        if pinned and self.friction > 0:
+            raise BadInput("[[walls]] line_friction: a pinned line does not move, so it has no friction; "
+                           f"expected 0 with contact_line = \"pinned\", got {self.friction}")
+        self.held_line = self.pinned or self.friction > 0  # the flow's step does not move the line
         self.cos = math.cos(math.radians(self.theta))
         self.mode_axis = tuple(mirror.normal)
         self.wall = Wall(tuple(mirror.point), tuple(mirror.normal))
@@ -66,9 +76,10 @@ class MirroredLiquid(Liquid):
 
     def pressure(self, x, phi, q, gradients=None) -> np.ndarray:
         """A pinned line's vertices cannot move, so the energy's gradient there (the wall's reaction
-        holds the line) is no pressure: each takes the mean of its neighbours' off the line."""
+        holds the line) is no pressure: each takes the mean of its neighbours' off the line. So does a
+        line with friction: its force is spent on the friction (`settled`), not on the flow."""
         p = super().pressure(x, phi, q, gradients)
-        if self.pinned:
+        if self.held_line:
             off, count = self.mirror.off_line_neighbours
             p[self.mirror.line] = (off @ p) / count
         return p
@@ -76,9 +87,10 @@ class MirroredLiquid(Liquid):
     def mesh_velocity(self, x, u) -> np.ndarray:
         """The line's vertices keep to the wall. A pinned line's do not move: the volume their flow
         sweeps (∇V_i·u_i) is swept by their neighbours off the line instead, shared as `pressure`
-        averages, so that the pressure's work and the surface energy's change still balance."""
+        averages, so that the pressure's work and the surface energy's change still balance. A line
+        with friction is held so in the flow's step (`settled` moves it)."""
         w = self.mirror.in_plane(super().mesh_velocity(x, u))
-        if self.pinned:
+        if self.held_line:
             line, (off, count) = self.mirror.line, self.mirror.off_line_neighbours
             gv = surface.gradients(x, self.topology)[1]
             swept = np.einsum("ij,ij->i", gv[line], w[line])
@@ -93,8 +105,16 @@ class MirroredLiquid(Liquid):
         n = self.mirror.n
         return motion.wall_dt(x[:n], w[:n], (self.wall,), super().step_dt(x, w))
 
+    def settled(self, x, dt: float) -> np.ndarray:
+        """A line with friction moved by one implicit step of its law (`line.frictional_line`; the
+        step's φ follows the move as it follows the volume projection's)."""
+        if self.friction <= 0:
+            return x
+        x = self.mirror.mirrored(np.asarray(x, np.float64)[:self.mirror.n])
+        return frictional_line(x, self.mirror, self.surface_gradients, self.friction, self.gamma, dt)
+
     def project_volume(self, x) -> np.ndarray:
-        fixed = self.mirror.line if self.pinned else None
+        fixed = self.mirror.line if self.held_line else None
         x = projected_to_volumes(x, self.topology, self.volumes, fixed=fixed)
         return self.mirror.mirrored(x[:self.mirror.n])
 
@@ -105,13 +125,14 @@ class MirroredLiquid(Liquid):
 class WallLiquid(Integrator):
     """The `liquid` integrator for one drop resting on one wall (the tifluid.models interface):
     a MirroredLiquid underneath, the State the free surface's (positions `x` at the start), its
-    line free or pinned as its wall's `contact_line` says. `liquid` are Liquid's keywords."""
+    line free or pinned as its wall's `contact_line` says, with its `line_friction`. `liquid` are
+    Liquid's keywords."""
 
     def __init__(self, scene, x, **liquid):
         inner_scene = self._mirror_scene(scene, x)
         wall = scene.walls[self.wall_index]
         self.inner = MirroredLiquid(inner_scene, self.mirror, wall.contact_angle, wall.contact_line == "pinned",
-                                    **liquid)
+                                    wall.line_friction, **liquid)
 
     # ------------------------------------------------------------------ the mirrored drop
     def _mirror_scene(self, scene, x) -> Scene:
