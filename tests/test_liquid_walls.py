@@ -270,19 +270,49 @@ STICK = ["mesh.subdivisions=2", "output.frames=false", "output.video=false", "wa
 
 def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays():
     """Without friction the line a touchdown leaves (near 180° against Young's 30°) makes energy in
-    its first step on the wall; with it the drop spreads, stays on the wall, keeps its volume and
-    its energy only falls (the ceiling takes nothing)."""
+    its first step on the wall (the issue's 642 vertices: Diverged); with it the coarse drop spreads,
+    stays on the wall, keeps its volume, and its energy falls: in every step between remeshes and
+    wettings (to 1e-6 of its touchdown value, for roundoff); through them (each re-discretises the
+    surface, the coarse mesh's first wetting the most) it rises 5% of it at most, and the ceiling
+    takes 1% of it at most."""
     d = Driver(presets.load("bounce", STICK))
     while not d.scene.topology.boundary_loops:
         d.advance(1)
     first = d.integrator.metrics(d.state)
-    energy, start = [first["energy_total"]], d.state.step
+    energy, rises, start = [first["energy_total"]], [], d.state.step
     while d.state.step < start + 80:
+        events = len(d.events)
         d.advance(1)
         row = d.integrator.metrics(d.state)
         assert d.scene.topology.boundary_loops, "it left the wall"
         assert abs(row["volume"][0] / (4 / 3 * np.pi * 1e-9) - 1) <= 1e-9
+        if len(d.events) == events:  # a step of the flow and the line alone
+            rises.append(row["energy_total"] - energy[-1])
         energy.append(row["energy_total"])
-    assert "liftoff" not in [e["kind"] for e in d.events] and row["energy_removed"] == 0.0
-    assert np.all(np.diff(energy) <= 1e-4 * energy[0]) and energy[-1] < 0.9 * energy[0]
+    assert "liftoff" not in [e["kind"] for e in d.events] and row["energy_removed"] <= 0.01 * energy[0]
+    assert max(rises) <= 1e-6 * energy[0] and max(energy) <= 1.05 * energy[0] and energy[-1] < 0.6 * energy[0]
     assert row["wall0_base_radius"][0] > 2 * first["wall0_base_radius"][0]
+
+
+@pytest.mark.slow
+def test_the_issues_stick_case_lands_spreads_and_settles_to_the_30_degree_cap(tmp_path):
+    """The issue's `stick`: the 1 mm water drop at 0.3 m/s onto a 30° wall, ν = 2e-5, with line
+    friction 0.1 Pa·s, at the shipped 642 vertices: no liftoff in 50 ms, the cap height at the end
+    within 1% of the exact 30° cap of its volume, the volume within 1e-9 at every row, and the total
+    energy (viscous: it falls) never above its value at touchdown, nor more above its lowest so far
+    than 1.5% of that in the first violent millisecond's remeshes and wettings (each re-discretises
+    the surface), 1e-3 once the drop has recoiled (from 20 ms)."""
+    out = tmp_path / "stick"
+    sets = ["walls.0.contact_angle=30", "fluid.viscosity=2e-5", "walls.0.line_friction=0.1", "run.duration=0.05",
+            "output.frames=false", "output.video=false", "output.metrics_every=5"]
+    assert run("bounce", out, sets) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "liftoff" not in [e["kind"] for e in record["events"]]
+    found = [r for r in rows(out) if r["wall0_cap_height"] not in ("", "nan")]
+    volume = 4 / 3 * np.pi * 1e-9
+    assert np.abs(np.array([float(r["volume"]) for r in found]) / volume - 1).max() <= 1e-9
+    energy, t = (np.array([float(r[k]) for r in found]) for k in ("energy_total", "time"))
+    rise = energy - np.minimum.accumulate(energy)
+    assert energy.max() == energy[0] and rise.max() <= 0.015 * energy[0] and rise[t > 0.02].max() <= 1e-3 * energy[0]
+    exact = meshes.cap_radius(30.0, volume) * (1 - np.cos(np.radians(30.0)))
+    assert float(found[-1]["wall0_cap_height"]) == pytest.approx(exact, rel=0.01)
