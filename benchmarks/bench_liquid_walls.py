@@ -12,10 +12,12 @@ process, measured against references computed here, and the step's cost beside t
   `touchdown` to the first `liftoff` against Richard, Clanet & Quéré's 2.6·√(ρR³/γ), the
   coefficient of restitution (the speed it leaves at over the speed it came at), volume, energy and
   what the energy ceiling took during the impact; a run that does not end `done`, its status;
+- `stick` (30°, viscous, line friction, 50 ms): whether it lifted off, and its final cap height, base
+  radius and local-fit angle against the exact 30° cap of its volume; volume and energy;
 - `step_cost`: a step of sessile-wobble against a step of the closed drop it mirrors (the same
   mirrored mesh, stepped as a free drop), best of alternating blocks in this process.
 
-`python -m tifluid_bench.bench_liquid_walls [wobble] [pinned] [spread] [bounce] [cost]` (all by default)
+`python -m tifluid_bench.bench_liquid_walls [wobble] [pinned] [spread] [bounce] [stick] [cost]` (all by default)
 prints one line each.
 """
 from __future__ import annotations
@@ -32,6 +34,7 @@ import numpy as np
 import scipy.linalg as la
 from scipy.special import eval_legendre
 
+from tifluid.geometry import contact
 from tifluid.geometry.meshes import cap_radius
 from tifluid.models.liquid.report import damped_fit
 from tifluid.models.liquid.shape import rayleigh_period
@@ -132,6 +135,22 @@ def bounce_at(tmp: Path, speed: float) -> str:
             f"lift-offs")
 
 
+def stick(tmp: Path) -> str:
+    record = launched("stick", tmp / "stick", "output.metrics_every=5")
+    rows = run_rows(tmp / "stick")
+    last, events = rows[-1], record["events"]
+    r = cap_radius(30.0, last["volume"])
+    height, base = r * (1 - np.cos(np.pi / 6)), r * np.sin(np.pi / 6)
+    energy, volume = column(rows, "energy_total"), column(rows, "volume")
+    return (f"stick (30°, ν = 2e-5, ζ = 0.1, 0.3 m/s, {1e3 * last['time']:.0f} ms): {record['status']}; "
+            f"{sum(e['kind'] == 'liftoff' for e in events)} lift-offs; cap height "
+            f"{100 * (last['wall0_cap_height'] / height - 1):+.2f}% and base radius "
+            f"{100 * (last['wall0_base_radius'] / base - 1):+.2f}% against the exact 30° cap; local-fit angle "
+            f"{last['wall0_contact_angle']:.2f}°; volume drift {np.abs(volume / volume[0] - 1).max():.1e}; energy "
+            f"{energy[0]:.4g} J to {energy[-1]:.4g} J (the exact cap's {GAMMA * contact.cap_energy(30.0, last['volume']):.4g} J); "
+            f"the ceiling took {column(rows, 'energy_removed').max():.3g} J")
+
+
 def step_cost(blocks: int = 5, steps: int = 10) -> dict:
     """Best block of `steps` steps: sessile-wobble's step against the closed mirrored drop's, in ms
     ("wall_ms", "closed_ms"), with the vertex counts ("free", "mirrored") and their "ratio"."""
@@ -165,10 +184,10 @@ def cost_line(c: dict) -> str:
 
 
 if __name__ == "__main__":
-    asked = sys.argv[1:] or ["wobble", "pinned", "spread", "bounce", "cost"]
+    asked = sys.argv[1:] or ["wobble", "pinned", "spread", "bounce", "stick", "cost"]
     with tempfile.TemporaryDirectory(prefix="tifluid-bench-walls-") as tmp:
         jobs = {"wobble": lambda: wobble(Path(tmp)), "pinned": lambda: wobble(Path(tmp), pinned=True),
-                "spread": lambda: spread(Path(tmp)), "bounce": lambda: bounce(Path(tmp)),
+                "spread": lambda: spread(Path(tmp)), "bounce": lambda: bounce(Path(tmp)), "stick": lambda: stick(Path(tmp)),
                 "cost": lambda: "step cost: " + cost_line(step_cost())}
         for name in asked:
             print(jobs[name](), flush=True)

@@ -122,6 +122,7 @@ def test_a_hemisphere_on_a_60_degree_wall_spreads_at_youngs_angle_and_loses_ener
 @pytest.mark.parametrize("sets, words", [
     (['walls.0.contact_line="sticky"'], "contact_line: expected one of"),
     (['walls.0.contact_line="pinned"', 'forces.model="surface-tension"'], "contact_line: the surface-tension model"),
+    (['walls.0.contact_line="pinned"', "walls.0.line_friction=0.1"], "line_friction: a pinned line does not move"),
 ])
 def test_bad_contact_lines_are_one_line(sets, words, tmp_path, capsys):
     out = tmp_path / "bad"
@@ -222,3 +223,97 @@ def test_the_report_states_the_bounces_contact_time_against_richard_clanet_and_q
     assert found["contact_time"] == pytest.approx(kinds["liftoff"] - kinds["touchdown"], rel=1e-12)
     assert found["contact_time_reference"] == pytest.approx(2.6 * np.sqrt(RHO * 1e-9 / GAMMA), rel=1e-6)
     assert any("Richard, Clanet & Quéré" in line for line in found["section"]["lines"])
+
+
+def test_a_line_with_friction_moves_at_the_molecular_kinetic_speed_and_spends_the_energy_it_frees():
+    """One implicit step of line.frictional_line on a 90° cap against Young's 30°: a stiff friction
+    moves the line at v = (γ/ζ)(cos 30° − cos 90°), and the surface energy falls by the friction's
+    ζv²·dt per length (the proximal step's linear regime); a weak one is cut at MOVE of an edge
+    and still only takes energy; the volume it sweeps is taken back next to it."""
+    from tifluid.geometry import contact
+    from tifluid.kernels import runtime, surface
+    from tifluid.models.liquid import line as friction_line
+
+    runtime.init("cpu")
+    x, mirror = cap_and_mirror()
+    x2 = mirror.mirrored(x)
+    top = Topology.of(mirror.mirrored_faces, len(x2))
+    cos = np.cos(np.radians(30.0))
+
+    def gradients(y):
+        ga, gv = surface.gradients(y, top)
+        ga[mirror.line] -= 2 * cos * contact.wetted_area_gradient(y[mirror.line], mirror.normal)
+        return ga, gv
+
+    def energy_volume(y):  # over γ, the mirrored drop's
+        a, v = surface.areas_volumes(y, top)
+        return a.sum() - 2 * cos * contact.wetted_area(y[mirror.line], mirror.normal), v.sum()
+
+    (e0, v0), dt = energy_volume(x2), 1e-3
+    for zeta in (1e3, 1.0, 1e-3):
+        y = friction_line.frictional_line(x2, mirror, gradients, zeta, GAMMA, dt)
+        move = y[mirror.line] - x2[mirror.line]
+        outward = np.einsum("ij,ij->i", move, x2[mirror.line]) / np.linalg.norm(x2[mirror.line], axis=1)
+        assert np.all(outward > 0) and np.abs(move[:, 2]).max() == 0.0  # out along the wall
+        e1, v1 = energy_volume(y)
+        spent = 2 * zeta * np.sum(friction_line.line_lengths(x2, mirror.line) * outward**2) / (GAMMA * dt)
+        assert e1 - e0 <= -0.5 * spent < 0  # the proximal step's bound: the energy pays the friction
+        assert np.max(outward / friction_line.line_reach(x2, mirror)) <= 1 + 1e-9
+        if zeta >= 1.0:
+            assert outward.mean() / (dt * GAMMA / zeta * cos) == pytest.approx(1, abs=0.01)
+            assert e1 - e0 == pytest.approx(-spent, rel=1e-3) and abs(v1 / v0 - 1) <= 1e-9
+
+
+STICK = ["mesh.subdivisions=2", "output.frames=false", "output.video=false", "walls.0.contact_angle=30",
+         "fluid.viscosity=2e-5", "walls.0.line_friction=0.1"]  # the issue's stick case, 162 vertices
+
+
+def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays():
+    """Without friction the line a touchdown leaves (near 180° against Young's 30°) makes energy in
+    its first step on the wall (the issue's 642 vertices: Diverged); with it the coarse drop spreads,
+    stays on the wall, keeps its volume, and its energy falls: in every step between remeshes and
+    wettings (to 1e-6 of its touchdown value, for roundoff); through them (each re-discretises the
+    surface, the coarse mesh's first wetting the most) it rises 5% of it at most, and the ceiling
+    takes 1% of it at most."""
+    d = Driver(presets.load("bounce", STICK))
+    while not d.scene.topology.boundary_loops:
+        d.advance(1)
+    first = d.integrator.metrics(d.state)
+    energy, rises, start = [first["energy_total"]], [], d.state.step
+    while d.state.step < start + 80:
+        events = len(d.events)
+        d.advance(1)
+        row = d.integrator.metrics(d.state)
+        assert d.scene.topology.boundary_loops, "it left the wall"
+        assert abs(row["volume"][0] / (4 / 3 * np.pi * 1e-9) - 1) <= 1e-9
+        if len(d.events) == events:  # a step of the flow and the line alone
+            rises.append(row["energy_total"] - energy[-1])
+        energy.append(row["energy_total"])
+    assert "liftoff" not in [e["kind"] for e in d.events] and row["energy_removed"] <= 0.01 * energy[0]
+    assert max(rises) <= 1e-6 * energy[0] and max(energy) <= 1.05 * energy[0] and energy[-1] < 0.6 * energy[0]
+    assert row["wall0_base_radius"][0] > 2 * first["wall0_base_radius"][0]
+
+
+@pytest.mark.slow
+def test_the_issues_stick_case_lands_spreads_and_settles_to_the_30_degree_cap(tmp_path):
+    """The issue's `stick`: the 1 mm water drop at 0.3 m/s onto a 30° wall, ν = 2e-5, with line
+    friction 0.1 Pa·s, at the shipped 642 vertices: no liftoff in 50 ms, the cap height at the end
+    within 1% of the exact 30° cap of its volume, the volume within 1e-9 at every row, and the total
+    energy (viscous: it falls) never more above its first row on the wall, nor above its lowest so
+    far, than 1.5% of that (the first violent millisecond's remeshes and wettings, each of which
+    re-discretises the surface), and 1e-3 once the drop has recoiled (from 20 ms)."""
+    out = tmp_path / "stick"
+    sets = ["walls.0.contact_angle=30", "fluid.viscosity=2e-5", "walls.0.line_friction=0.1", "run.duration=0.05",
+            "output.frames=false", "output.video=false", "output.metrics_every=5"]
+    assert run("bounce", out, sets) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["status"] == "done" and "liftoff" not in [e["kind"] for e in record["events"]]
+    found = [r for r in rows(out) if r["wall0_cap_height"] not in ("", "nan")]
+    volume = 4 / 3 * np.pi * 1e-9
+    assert np.abs(np.array([float(r["volume"]) for r in found]) / volume - 1).max() <= 1e-9
+    energy, t = (np.array([float(r[k]) for r in found]) for k in ("energy_total", "time"))
+    rise = energy - np.minimum.accumulate(energy)
+    assert energy.max() <= 1.015 * energy[0] and rise.max() <= 0.015 * energy[0]
+    assert rise[t > 0.02].max() <= 1e-3 * energy[0]
+    exact = meshes.cap_radius(30.0, volume) * (1 - np.cos(np.radians(30.0)))
+    assert float(found[-1]["wall0_cap_height"]) == pytest.approx(exact, rel=0.01)
