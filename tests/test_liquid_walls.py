@@ -264,8 +264,7 @@ def test_a_line_with_friction_moves_at_the_molecular_kinetic_speed_and_spends_th
             assert e1 - e0 == pytest.approx(-spent, rel=1e-3) and abs(v1 / v0 - 1) <= 1e-9
 
 
-STICK = ["mesh.subdivisions=2", "output.frames=false", "output.video=false", "walls.0.contact_angle=30",
-         "fluid.viscosity=2e-5", "walls.0.line_friction=0.1"]  # the issue's stick case, 162 vertices
+STICK = ["mesh.subdivisions=2", "output.frames=false", "output.video=false"]  # the stick preset at 162 vertices
 
 
 def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays():
@@ -275,7 +274,7 @@ def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays
     wettings (to 1e-6 of its touchdown value, for roundoff); through them (each re-discretises the
     surface, the coarse mesh's first wetting the most) it rises 5% of it at most, and the ceiling
     takes 1% of it at most."""
-    d = Driver(presets.load("bounce", STICK))
+    d = Driver(presets.load("stick", STICK))
     while not d.scene.topology.boundary_loops:
         d.advance(1)
     first = d.integrator.metrics(d.state)
@@ -296,16 +295,14 @@ def test_a_drop_landing_on_a_30_degree_wall_with_line_friction_spreads_and_stays
 
 @pytest.mark.slow
 def test_the_issues_stick_case_lands_spreads_and_settles_to_the_30_degree_cap(tmp_path):
-    """The issue's `stick`: the 1 mm water drop at 0.3 m/s onto a 30° wall, ν = 2e-5, with line
-    friction 0.1 Pa·s, at the shipped 642 vertices: no liftoff in 50 ms, the cap height at the end
+    """The issue's `stick` (the shipped preset): the 1 mm drop at 0.3 m/s onto a 30° wall, ν = 2e-5,
+    with line friction 0.1 Pa·s, at 642 vertices: no liftoff in 50 ms, the cap height at the end
     within 1% of the exact 30° cap of its volume, the volume within 1e-9 at every row, and the total
     energy (viscous: it falls) never more above its first row on the wall, nor above its lowest so
     far, than 1.5% of that (the first violent millisecond's remeshes and wettings, each of which
     re-discretises the surface), and 1e-3 once the drop has recoiled (from 20 ms)."""
     out = tmp_path / "stick"
-    sets = ["walls.0.contact_angle=30", "fluid.viscosity=2e-5", "walls.0.line_friction=0.1", "run.duration=0.05",
-            "output.frames=false", "output.video=false", "output.metrics_every=5"]
-    assert run("bounce", out, sets) == 0
+    assert run("stick", out, ["output.frames=false", "output.video=false", "output.metrics_every=5"]) == 0
     record = json.loads((out / "run.json").read_text())
     assert record["status"] == "done" and "liftoff" not in [e["kind"] for e in record["events"]]
     found = [r for r in rows(out) if r["wall0_cap_height"] not in ("", "nan")]
