@@ -25,16 +25,15 @@ REMOVABLE = 1.0  # the ceiling may take away at most this many times the largest
 
 class EnergyCeiling:
     """`Liquid`'s energy ceiling, a mixin of its methods: they use the Liquid's flow (kinetic_energies,
-    surface_energies, split_translation, translation, its parts and solve cache, its DtN, its
-    neighbour mean) and keep its ceiling, allowance and removed."""
+    relative_energies, surface_energies, split_translation, translation, its parts and solve cache,
+    its DtN, its neighbour mean) and keep its ceiling, allowance and removed."""
 
     def energy_ceiling(self, x, phi) -> float:
         """The most total energy a step may end with: the energy now (at the start, or after a merge
-        or a remesh where that is lower than the ceiling before) plus ENERGY_SLACK of the oscillation energy (symplectic Euler's energy swings by about
-        2% of it over a period of a wobble at the capillary step, and must be left alone)."""
-        translating, relative = self.kinetic_energies(x, phi)
-        return float(translating.sum() + relative.sum() + self.surface_energies(x).sum()
-                     + ENERGY_SLACK * self.oscillation_energy(x, phi))
+        or a remesh where that is lower than the ceiling before) plus ENERGY_SLACK of the oscillation
+        energy (symplectic Euler's energy swings by about 2% of it over a period of a wobble at the
+        capillary step, and must be left alone)."""
+        return self.total_energy(x, phi) + ENERGY_SLACK * self.oscillation_energy(x, phi)
 
     def oscillation_energy(self, x, phi) -> float:
         """The droplets' oscillation energy: kinetic energy relative to each one's translation plus
@@ -46,49 +45,47 @@ class EnergyCeiling:
         that the total energy is at most the `energy_ceiling`, after its short waves took what they
         could (`short_waves_within_ceiling`). The translations (½MU², exact) are left whole; a
         rescaled φ' keeps its zero momentum, and its DtN is the solve's times the same factor."""
-        translating, relative = self.kinetic_energies(x, phi)
-        total = float(translating.sum() + relative.sum() + self.surface_energies(x).sum())
+        total = self.total_energy(x, phi)
         if total <= self.ceiling:
             return phi
         phi = self.short_waves_within_ceiling(x, phi, total)
-        translating, relative = self.kinetic_energies(x, phi)
-        total, before = float(translating.sum() + relative.sum() + self.surface_energies(x).sum()), total
-        self.removed += before - total
-        factor = motion.energy_factor(float(relative.sum()), total, self.ceiling)
-        if factor == 1.0:
-            self._check_removed(step)
-            return phi
-        _, rest, _ = self.split_translation(x, phi)
-        scaled = phi - (1.0 - factor) * rest
-        self.removed += (1.0 - factor**2) * float(relative.sum())
-        self._check_removed(step)
-        q = factor * self._solved[2]
-        self._solved, self.dtn.q, self.q_rest = (np.array(x, np.float64), self.split_translation(x, scaled)[1], q), q.copy(), q
-        self._flowed = None  # its q_rest and parts were the unscaled φ's
-        return scaled
-
-    def short_waves_within_ceiling(self, x, phi, total: float) -> np.ndarray:
-        """φ with its short waves, r = φ' − (neighbour mean of φ') less any momentum, scaled by the
-        largest s ≤ 1 that brings the `total` energy to the ceiling (0: not far enough alone). The
-        energy is quadratic in s (one more DtN solve, for r), and the wobble is left whole."""
-        _, rest, q_rest, gv = self.parts   # of (x, φ): kinetic_energies has just flowed it
-        rough = rest - self._neighbour_mean @ rest
-        rough -= np.einsum("ij,ij->i", x, self.translation(x, rough, gv)[self._droplet])
-        q_rough = self.dtn.solve(rough, np.zeros_like(rough))
-        mass = operators.lumped_mass(x, self._faces)
-        centred = lambda f: f - (self._per_droplet(mass * f) / self._per_droplet(mass))[self._droplet]  # noqa: E731
-        energy = lambda f, q: 0.5 * self.rho * float(mass @ (centred(f) * q))   # noqa: E731  (kinetic_energies')
-        smooth, q_smooth = rest - rough, q_rest - q_rough
-        s = motion.short_wave_factor(energy(rough, q_rough), energy(smooth, q_rough) + energy(rough, q_smooth),
-                                     total - energy(rest, q_rest) + energy(smooth, q_smooth), self.ceiling)
-        self.dtn.q = q_smooth + s * q_rough   # the next solve's warm start
-        self._flowed = None
-        return phi - (1.0 - s) * rough
-
-    def _check_removed(self, step: int) -> None:
+        relative = float(self.kinetic_energies(x, phi)[1].sum())
+        after = self.total_energy(x, phi)
+        self.removed += total - after
+        factor = motion.energy_factor(relative, after, self.ceiling)
+        if factor < 1.0:
+            phi = self._with_flow(x, phi - (1.0 - factor) * self.split_translation(x, phi)[1], factor * self._solved[2])
+            self.removed += (1.0 - factor**2) * relative
         if self.removed > self.allowance:  # past making up for a seam's discretisation: not this flow any more
             raise Diverged(f"liquid: the discrete flow made {self.removed:.3g} J of energy out of nothing (taken away "
                            f"to keep the energy from growing), more than the {self.allowance:.3g} J the drops had to "
                            "oscillate with: the model cannot follow this event (a collision too hard for the mesh)",
                            step)
+        return phi
 
+    def short_waves_within_ceiling(self, x, phi, total: float) -> np.ndarray:
+        """φ with its short waves, r = φ' − (neighbour mean of φ') less any momentum, scaled by the
+        largest s ≤ 1 that brings the `total` energy to the ceiling (0: not far enough alone). The
+        energy is quadratic in s (one more DtN solve, for r), and the wobble is left whole."""
+        _, rest, q_rest, gv = self.parts   # of (x, φ): the caller's energy has just flowed it
+        rough = rest - self._neighbour_mean @ rest
+        rough -= np.einsum("ij,ij->i", x, self.translation(x, rough, gv)[self._droplet])
+        q_rough = self.dtn.solve(rough, np.zeros_like(rough))
+        mass = operators.lumped_mass(x, self._faces)
+        energy = lambda f, q: float(self.relative_energies(mass, f, q).sum())   # noqa: E731
+        smooth, q_smooth = rest - rough, q_rest - q_rough
+        s = motion.short_wave_factor(energy(rough, q_rough), energy(smooth, q_rough) + energy(rough, q_smooth),
+                                     total - energy(rest, q_rest) + energy(smooth, q_smooth), self.ceiling)
+        return self._with_flow(x, phi - (1.0 - s) * rough, q_smooth + s * q_rough)
+
+    def total_energy(self, x, phi) -> float:
+        """The scene's kinetic and surface energy."""
+        translating, relative = self.kinetic_energies(x, phi)
+        return float(translating.sum() + relative.sum() + self.surface_energies(x).sum())
+
+    def _with_flow(self, x, phi, q_rest) -> np.ndarray:
+        """φ, with DtN(φ') = q_rest (known: a combination of solves at x) set as the solve's cache and
+        the next warm start, so that its energies need no new assembly at x."""
+        self._solved = (np.array(x, np.float64), self.split_translation(x, phi)[1], q_rest)
+        self.dtn.q, self.q_rest, self._flowed = q_rest.copy(), q_rest, None
+        return phi

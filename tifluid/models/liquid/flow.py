@@ -373,8 +373,8 @@ class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: tim
         if self.filter > 0:  # `filter` per step at the capillary limit: a shorter step filters less
             phi_new = self.filtered(x_new, phi_new, self.filter * min(1.0, dt / self.dt))
         phi_new = self.with_momentum(x_new, phi_new, gradients[1])
-        if not (np.all(np.isfinite(x_new)) and np.all(np.isfinite(phi_new))):
-            raise Diverged("liquid: non-finite positions or potential", state.step)
+        if not np.all(np.isfinite(phi_new)):  # (x_new is checked above)
+            raise Diverged("liquid: non-finite potential", state.step)
         self._check_energy(x, phi, state.step)
         if self.ceiling is None:
             self.ceiling = self.energy_ceiling(x, phi)
@@ -403,11 +403,15 @@ class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: tim
         642-vertex drop 0.46% above ½MU²: the DtN's l = 1 error.)"""
         self.flow(x, phi)
         U, rest, q_rest, gv = self.parts
-        mass = operators.lumped_mass(x, self._faces)
-        mean = (self._per_droplet(mass * rest) / self._per_droplet(mass))[self._droplet]
         volume = self._per_droplet(np.einsum("ij,ij->i", x, gv)) / 3     # Euler: Σ x_i·∇V_i = 3V
         translating = 0.5 * self.rho * volume * np.einsum("ij,ij->i", U, U)
-        return translating, 0.5 * self.rho * self._per_droplet(mass * (rest - mean) * q_rest)
+        return translating, self.relative_energies(operators.lumped_mass(x, self._faces), rest, q_rest)
+
+    def relative_energies(self, mass, f, q) -> np.ndarray:
+        """(droplets,) ½ρ∮(f − f̄)q dA per droplet, f̄ its area-weighted mean (`mass` the vertices'
+        lumped areas): the kinetic energy of a relative potential f with DtN(f) = q (bilinear)."""
+        mean = (self._per_droplet(mass * f) / self._per_droplet(mass))[self._droplet]
+        return 0.5 * self.rho * self._per_droplet(mass * (f - mean) * q)
 
     def kinetic_energy(self, x, phi) -> float:
         """The scene's kinetic energy: every droplet's translation and relative motion (`kinetic_energies`)."""
@@ -435,8 +439,7 @@ class Liquid(EnergyCeiling, Integrator):  # the interface of tifluid.models: tim
         """Potential flow keeps its total energy (viscosity only takes it away; a merge turns
         surface energy into motion): one that has grown by ENERGY_GROWTH over the first step's is
         an instability, a Diverged, not a run that goes on."""
-        kinetic = self.kinetic_energy(x, phi)
-        energy = kinetic + float(self.surface_energies(x).sum())
+        energy = self.total_energy(x, phi)
         if self.energy0 is None:
             self.energy0 = energy
         elif energy > self.energy0 * (1 + ENERGY_GROWTH):
